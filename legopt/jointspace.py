@@ -1,0 +1,124 @@
+"""The independent route to R: joint space, point Jacobians and kinetic energy.  Numeric only.
+
+R = J_Q H⁻¹ J_Pᵀ (J_P H⁻¹ J_Pᵀ)⁻¹ with H, J_P, J_Q reduced to the null space of the contacts.
+
+The generalised velocity is q̇ = [q̇_rest; q̇_1 … q̇_n]: the torso's coordinates (its spatial velocity
+``[ω0; v0]`` for a free or given torso, the rest of the robot's joint velocities for a constrained
+one) followed by the leg's joint rates.  H is assembled from each body's kinetic energy
+½ m |v_c|² + ½ ωᵀ I_c ω through the Jacobians of its angular velocity and of its centre of mass —
+not from spatial inertias or the articulated-body recursion — and every rotor adds its own energy,
+spinning ``gear`` times the joint rate about its axis relative to its housing.  This module uses
+neither ``legopt.spatial`` nor ``legopt.shock``, so that it checks them rather than repeats them.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from legopt.leg import Body, ConstrainedTorso, FreeTorso, GivenTorso, Leg
+
+
+def _vec(x) -> np.ndarray:
+    return np.asarray(x, dtype=float).reshape(3)
+
+
+@dataclass(frozen=True)
+class Frame:
+    """The angular-velocity Jacobian Jw (3×N) and the velocity Jacobian Jo (3×N) of the body-fixed
+    point at the world origin, for one rigid body: ω = Jw q̇, v(x) = (Jo − [x]× Jw) q̇."""
+
+    Jw: np.ndarray
+    Jo: np.ndarray
+
+    def point(self, x: np.ndarray) -> np.ndarray:
+        """Jacobian of the velocity of the body-fixed point at x: v_x = v_o + ω × x."""
+        return self.Jo + np.cross(self.Jw.T, _vec(x)).T      # columns ω_k × x
+
+    def turned(self, u: np.ndarray, c: np.ndarray, column: np.ndarray) -> "Frame":
+        """The frame of a body turning relative to this one about unit axis u through c, at rate
+        ``column @ q̇`` (a 1×N selector, possibly scaled by a gear ratio)."""
+        u, c = _vec(u), _vec(c)
+        return Frame(self.Jw + np.outer(u, column), self.Jo + np.outer(np.cross(c, u), column))
+
+
+def body_energy_matrix(body: Body, frame: Frame) -> np.ndarray:
+    """The N×N contribution Jcᵀ m Jc + Jwᵀ I_c Jw of one body to H."""
+    m = float(np.asarray(body.mass))
+    Jc = frame.point(body.com)
+    Ic = np.asarray(body.inertia, dtype=float)
+    return m * Jc.T @ Jc + frame.Jw.T @ Ic @ frame.Jw
+
+
+def _torso(leg: Leg, N: int) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+    """The torso's coordinates: their count, its contribution to H, its Frame rows (6×N), and K."""
+    t = leg.torso
+    if isinstance(t, ConstrainedTorso):
+        r = t.H.shape[0]
+        H = np.zeros((N + r, N + r))
+        H[:r, :r] = t.H
+        J = np.hstack([t.J, np.zeros((6, N))])
+        K = np.hstack([t.K, np.zeros((t.K.shape[0], N))])
+        return r, H, J, K
+    J = np.hstack([np.eye(6), np.zeros((6, N))])
+    frame = Frame(J[:3], J[3:])
+    if isinstance(t, FreeTorso):
+        H = body_energy_matrix(t.body, frame)
+    elif isinstance(t, GivenTorso):
+        H = J.T @ np.asarray(t.IA, dtype=float) @ J     # ½ v0ᵀ I0A v0: the torso as the rest sees it
+    else:
+        raise TypeError(f"torso: unknown torso description {type(t).__name__}")
+    return 6, H, J, np.zeros((0, 6 + N))
+
+
+def null_space_qr(K: np.ndarray, *, tol: float = 1e-10) -> np.ndarray:
+    """A basis of the null space of K from a complete QR of Kᵀ when K has full row rank (a different
+    factorisation from the SVD that ``legopt.shock`` uses for eq. 5), else from eigh(KᵀK)."""
+    N = K.shape[1]
+    if K.shape[0] == 0:
+        return np.eye(N)
+    rank = np.linalg.matrix_rank(K, tol=tol * max(1.0, np.abs(K).max()))
+    if rank == K.shape[0]:
+        Qm, _ = np.linalg.qr(K.T, mode="complete")
+        return Qm[:, rank:]
+    _, V = np.linalg.eigh(K.T @ K)           # ascending eigenvalues: the first N − rank span null(K)
+    return V[:, : N - rank]
+
+
+@dataclass(frozen=True)
+class JointSpaceModel:
+    """H, the point Jacobians of P (on the foot) and Q (on the torso), and the contact constraints."""
+
+    H: np.ndarray
+    JP: np.ndarray
+    JQ: np.ndarray
+    K: np.ndarray
+
+
+def joint_space_model(leg: Leg) -> JointSpaceModel:
+    """Assemble the floating chain's joint-space inertia and point Jacobians."""
+    n = leg.n
+    r, H, Jt, K = _torso(leg, n)
+    N = r + n
+    frames = [Frame(Jt[:3], Jt[3:])]
+    for i, (joint, body) in enumerate(zip(leg.joints, leg.bodies)):
+        sel = np.zeros(N)
+        sel[r + i] = 1.0
+        parent = frames[-1]
+        child = parent.turned(joint.axis, joint.point, sel)
+        H = H + body_energy_matrix(body, child)
+        if joint.rotor is not None:
+            rotor = joint.rotor
+            spun = parent.turned(rotor.axis, rotor.point, float(np.asarray(rotor.gear)) * sel)
+            H = H + body_energy_matrix(rotor.body, spun)
+        frames.append(child)
+    return JointSpaceModel(H=H, JP=frames[-1].point(leg.P), JQ=frames[0].point(leg.Q), K=K)
+
+
+def joint_space_shock_matrix(leg: Leg) -> np.ndarray:
+    """R = J_Q H⁻¹ J_Pᵀ (J_P H⁻¹ J_Pᵀ)⁻¹, in the null space of the other limbs' contacts."""
+    m = joint_space_model(leg)
+    G = null_space_qr(m.K)
+    H, JP, JQ = G.T @ m.H @ G, m.JP @ G, m.JQ @ G
+    X = np.linalg.solve(H, JP.T)
+    return JQ @ X @ np.linalg.inv(JP @ X)

@@ -1,0 +1,195 @@
+"""The leg model: rigid bodies, revolute joints with optional geared rotors, and the torso.
+
+A leg is the chain torso (body 0) → joint 1 → body 1 → … → joint n → body n (the foot).  Joint i
+joins body i−1 (its parent, nearer the torso) to body i.  A joint's rotor is housed in the parent
+body and turns ``gear`` times as fast as the joint, about its own axis (appendix, case 2).  Every
+quantity is in one world frame at the impact instant, SI units; vectors are (3, 1) columns and may
+be numbers or CasADi symbols.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Union
+
+import numpy as np
+
+from legopt import ops, spatial
+from legopt.ops import Array, Scalar
+
+
+class LegError(ValueError):
+    """A leg description that cannot be modelled (names what and which part)."""
+
+
+def _unit(u: Array, what: str) -> Array:
+    u = ops.column(u)
+    if ops.is_casadi(u):
+        return u / ops.sqrt(ops.scalar(u.T @ u))
+    norm = float(np.linalg.norm(u))
+    if not norm > 1e-12:
+        raise LegError(f"{what}: axis {u.ravel().tolist()} has zero length")
+    return u / norm
+
+
+@dataclass(frozen=True)
+class Body:
+    """A rigid body: mass, centre of mass ``com`` and rotational inertia ``inertia`` about the centre
+    of mass, in world axes."""
+
+    mass: Scalar
+    com: Array
+    inertia: Array
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "com", ops.column(self.com))
+        object.__setattr__(self, "inertia", ops.matrix(self.inertia))
+
+    def spatial_inertia(self) -> Array:
+        return spatial.mcI(self.mass, self.com, self.inertia)
+
+    def transformed(self, E: np.ndarray, t: np.ndarray) -> "Body":
+        """The same body seen in a world frame where a point ``p`` has coordinates ``E p + t``."""
+        return Body(self.mass, E @ self.com + t, E @ self.inertia @ E.T)
+
+
+@dataclass(frozen=True)
+class Rotor:
+    """A motor rotor behind a perfect gear (appendix, case 2).
+
+    ``body`` is the rotor's own inertia (its mass may be zero), ``axis`` its spin axis through
+    ``point``; it turns ``gear`` times the joint's rate relative to the parent body (sign allowed).
+    """
+
+    body: Body
+    axis: Array
+    point: Array
+    gear: Scalar = 1.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "axis", _unit(self.axis, "rotor"))
+        object.__setattr__(self, "point", ops.column(self.point))
+
+    @property
+    def s(self) -> Array:
+        """``s_r``, the rotor's motion subspace relative to its housing."""
+        return spatial.revolute_axis(self.axis, self.point)
+
+    def transformed(self, E: np.ndarray, t: np.ndarray) -> "Rotor":
+        return Rotor(self.body.transformed(E, t), E @ self.axis, E @ self.point + t, self.gear)
+
+
+@dataclass(frozen=True)
+class Joint:
+    """A revolute joint turning about unit ``axis`` through ``point``; optionally geared to a rotor."""
+
+    axis: Array
+    point: Array
+    rotor: Rotor | None = None
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "axis", _unit(self.axis, f"joint {self.name!r}"))
+        object.__setattr__(self, "point", ops.column(self.point))
+
+    @property
+    def s(self) -> Array:
+        """The joint's motion subspace: the child's velocity relative to the parent is ``s q̇``."""
+        return spatial.revolute_axis(self.axis, self.point)
+
+    def transformed(self, E: np.ndarray, t: np.ndarray) -> "Joint":
+        rotor = None if self.rotor is None else self.rotor.transformed(E, t)
+        return Joint(E @ self.axis, E @ self.point + t, rotor, self.name)
+
+
+@dataclass(frozen=True)
+class FreeTorso:
+    """Case (a): the torso is a free rigid body and nothing else is attached (a leg in isolation)."""
+
+    body: Body
+
+    def transformed(self, E: np.ndarray, t: np.ndarray) -> "FreeTorso":
+        return FreeTorso(self.body.transformed(E, t))
+
+
+@dataclass(frozen=True)
+class GivenTorso:
+    """Case (b): the torso's articulated-body inertia ``IA`` (6×6, at the world origin) is known."""
+
+    IA: Array
+
+    def transformed(self, E: np.ndarray, t: np.ndarray) -> "GivenTorso":
+        Xinv = np.linalg.inv(spatial.motion_transform(E, t))
+        return GivenTorso(Xinv.T @ ops.matrix(self.IA) @ Xinv)
+
+
+@dataclass(frozen=True)
+class ConstrainedTorso:
+    """Case (c): the rest of the robot in joint space, for the projection of eq. (5).
+
+    ``H`` is the rest of the robot's joint-space inertia (N×N), ``J`` (6×N) maps its joint velocity
+    q̇ to the torso's spatial velocity ``v0 = J q̇``, and ``K`` (k×N, may be empty) holds the contact
+    constraints ``K q̇ = 0`` of the other limbs.  Numeric only.
+    """
+
+    H: np.ndarray
+    J: np.ndarray
+    K: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
+
+    def __post_init__(self) -> None:
+        H, J = np.asarray(self.H, float), np.asarray(self.J, float)
+        K = np.asarray(self.K, float).reshape(-1, H.shape[0]) if np.size(self.K) else np.zeros((0, H.shape[0]))
+        if H.shape != (H.shape[0], H.shape[0]) or J.shape != (6, H.shape[0]):
+            raise LegError(f"torso: H must be N×N and J 6×N, got H {H.shape}, J {J.shape}")
+        object.__setattr__(self, "H", H)
+        object.__setattr__(self, "J", J)
+        object.__setattr__(self, "K", K)
+
+    def transformed(self, E: np.ndarray, t: np.ndarray) -> "ConstrainedTorso":
+        return ConstrainedTorso(self.H, spatial.motion_transform(E, t) @ self.J, self.K)
+
+
+Torso = Union[FreeTorso, GivenTorso, ConstrainedTorso]
+
+
+@dataclass(frozen=True)
+class Leg:
+    """A chain from the torso to the foot, the contact point ``P`` on the foot and a torso point ``Q``.
+
+    ``planar`` says the leg moves in the world x–y plane (every joint axis along z, every centre of
+    mass in the plane); its shock is then reported as the in-plane 2×2 block of R.
+    """
+
+    torso: Torso
+    joints: tuple[Joint, ...]
+    bodies: tuple[Body, ...]
+    P: Array
+    Q: Array
+    planar: bool = False
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "joints", tuple(self.joints))
+        object.__setattr__(self, "bodies", tuple(self.bodies))
+        if not self.bodies:
+            raise LegError("leg: needs at least one body besides the torso")
+        if len(self.joints) != len(self.bodies):
+            raise LegError(f"leg: {len(self.joints)} joints for {len(self.bodies)} bodies; need one each")
+        object.__setattr__(self, "P", ops.column(self.P))
+        object.__setattr__(self, "Q", ops.column(self.Q))
+
+    @property
+    def n(self) -> int:
+        return len(self.bodies)
+
+    def transformed(self, E: np.ndarray, t: np.ndarray) -> "Leg":
+        """The same leg in a world frame where point ``p`` has coordinates ``E p + t``."""
+        E = np.asarray(E, float)
+        t = np.asarray(t, float).reshape(3, 1)
+        return replace(
+            self,
+            torso=self.torso.transformed(E, t),
+            joints=tuple(j.transformed(E, t) for j in self.joints),
+            bodies=tuple(b.transformed(E, t) for b in self.bodies),
+            P=E @ self.P + t,
+            Q=E @ self.Q + t,
+            planar=False,
+        )

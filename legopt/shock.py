@@ -1,0 +1,114 @@
+"""The shock-propagation matrix R of Singh & Featherstone (2020), eqs. (5), (12)–(16), (20)–(26).
+
+Works on numbers and CasADi symbols through the same code (``legopt.ops``).  Frames and units as in
+``legopt.spatial``: one world frame at impact, ``[ω; v]`` spatial vectors, SI.  R maps the step
+change of velocity of the foot point at P to that of the torso point at Q (3×3).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from legopt import ops, spatial
+from legopt.leg import ConstrainedTorso, FreeTorso, GivenTorso, Joint, Leg, LegError, Torso
+from legopt.ops import Array
+
+
+class TorsoError(LegError):
+    """The torso's articulated inertia cannot be formed (eq. 5 needs six torso freedoms)."""
+
+
+def null_space(K: np.ndarray, *, tol: float = 1e-10) -> np.ndarray:
+    """A full-rank basis G of the null space of K (K G = 0), by SVD."""
+    N = K.shape[1]
+    if K.shape[0] == 0:
+        return np.eye(N)
+    _, sv, Vt = np.linalg.svd(K)
+    rank = int(np.sum(sv > tol * max(1.0, sv[0])))
+    return Vt[rank:].T
+
+
+def projected_inertia(H: np.ndarray, J: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """Eq. (5): I0A = (J G (Gᵀ H G)⁻¹ Gᵀ Jᵀ)⁻¹, with G a basis of the null space of K."""
+    G = null_space(K)
+    JG = J @ G
+    dof = np.linalg.matrix_rank(JG, tol=1e-9 * max(1.0, np.abs(JG).max(initial=0.0)))
+    if dof < 6:
+        raise TorsoError(
+            f"torso: only {dof} of 6 degrees of freedom remain under the {K.shape[0]} contact "
+            f"constraints; eq. (5) needs all six (is the torso held fixed by the other limbs?)")
+    Minv = JG @ np.linalg.solve(G.T @ H @ G, JG.T)
+    IA = np.linalg.inv(Minv)
+    return 0.5 * (IA + IA.T)
+
+
+def torso_inertia(torso: Torso) -> Array:
+    """I0A, the torso's articulated-body inertia, for each of the three torso descriptions."""
+    if isinstance(torso, FreeTorso):
+        return torso.body.spatial_inertia()
+    if isinstance(torso, GivenTorso):
+        return ops.matrix(torso.IA)
+    if isinstance(torso, ConstrainedTorso):
+        return projected_inertia(torso.H, torso.J, torso.K)
+    raise TypeError(f"torso: unknown torso description {type(torso).__name__}")
+
+
+def joint_step(IA_parent: Array, I_child: Array, joint: Joint) -> tuple[Array, Array]:
+    """Across one joint: the propagator A (child velocity → parent velocity) and the child's
+    articulated inertia.  Case 1, eqs. (20)–(21); with a rotor, case 2, eqs. (24)–(26)."""
+    s = joint.s
+    num = s.T @ IA_parent            # the row  sᵀ I_2^A  of eq. (24)
+    den = num @ s
+    if joint.rotor is not None:
+        Ir = joint.rotor.body.spatial_inertia()
+        d = s - joint.rotor.gear * joint.rotor.s          # s − n s_r
+        num = num + d.T @ Ir
+        den = den + d.T @ Ir @ d
+    e_T = -num / ops.scalar(den)                          # eq. (24); reduces to (18)/(20) without rotor
+    A = ops.eye(6) + s @ e_T                              # eq. (25) ≡ eq. (20)
+    IA = I_child + IA_parent @ A                          # eq. (21)
+    if joint.rotor is not None:
+        IA = IA + Ir + Ir @ d @ e_T                       # the rotor terms of eq. (26)
+    return A, IA
+
+
+def articulated_chain(leg: Leg) -> tuple[list[Array], list[Array]]:
+    """Articulated inertias IA_0 … IA_n and propagators A_1 … A_n, torso outwards."""
+    IA = [torso_inertia(leg.torso)]
+    A: list[Array] = []
+    for joint, body in zip(leg.joints, leg.bodies):
+        Ai, IAi = joint_step(IA[-1], body.spatial_inertia(), joint)
+        A.append(Ai)
+        IA.append(IAi)
+    return IA, A
+
+
+def impulse_map(IA_n: Array, P: Array) -> Array:
+    """Eq. (12): B = (I_n^A)⁻¹ Pᵀ (P (I_n^A)⁻¹ Pᵀ)⁻¹, foot point velocity → foot spatial velocity."""
+    Pm = spatial.point_map(P)
+    Y = ops.solve(IA_n, Pm.T)
+    return Y @ ops.solve(Pm @ Y, ops.eye(3))
+
+
+def shock_matrix(leg: Leg) -> Array:
+    """Eq. (16): R = Q A B with A = A_1 A_2 ⋯ A_n (eq. 13); 3×3, v_Q = R v_P."""
+    IA, A = articulated_chain(leg)
+    B = impulse_map(IA[-1], leg.P)
+    V = B
+    for Ai in reversed(A):            # v_0 = A_1 (A_2 (… A_n v_n)), eq. (14)
+        V = Ai @ V
+    return spatial.point_map(leg.Q) @ V
+
+
+def reported_block(R: Array, planar: bool) -> Array:
+    """The part of R that legopt reports: the in-plane (x, y) 2×2 block for a planar leg, else R."""
+    return R[0:2, 0:2] if planar else R
+
+
+def transmission(leg: Leg) -> Array:
+    """The reported shock matrix of a leg (2×2 in-plane block if ``leg.planar``, else 3×3)."""
+    return reported_block(shock_matrix(leg), leg.planar)
+
+
+def sigma_max(R: Array) -> float:
+    """The largest singular value of a numeric R (numpy SVD): the worst-case shock ratio."""
+    return float(np.linalg.svd(ops.to_numpy(R), compute_uv=False)[0])
