@@ -1,0 +1,5 @@
+import sys
+
+from legopt.cli import main
+
+sys.exit(main())

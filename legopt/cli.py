@@ -1,0 +1,132 @@
+"""The ``legopt`` command: list, evaluate, sweep.  Bad input → one line on stderr, exit status 2."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from legopt.leg import LegError
+from legopt.problem import ProblemError, bundled_names, load
+
+EXIT_BAD_INPUT = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):            # argparse's own errors: one line, exit 2
+        self.exit(EXIT_BAD_INPUT, f"legopt: error: {message}\n")
+
+
+def _settings(pairs: Sequence[str], flag: str = "--set") -> dict[str, str]:
+    out: dict[str, str] = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or not key.strip():
+            raise ProblemError(flag, pair, None, "expected KEY=VALUE")
+        out[key.strip()] = value.strip()
+    return out
+
+
+def _problem(args):
+    return load(args.problem).with_settings(_settings(args.set))
+
+
+def cmd_list(args) -> int:
+    for name in bundled_names():
+        p = load(name)
+        text = p.description if len(p.description) <= 90 else p.description[:87].rsplit(" ", 1)[0] + " …"
+        print(f"{name:<16} {p.template.name:<12} {text}")
+    return 0
+
+
+def _format_matrix(R: np.ndarray) -> str:
+    return "\n".join("  [" + "  ".join(f"{x: .6e}" for x in row) + "]" for row in R)
+
+
+def cmd_evaluate(args) -> int:
+    from legopt.evaluate import evaluate
+    problem = _problem(args)
+    ev = evaluate(problem)
+    if args.json:
+        print(json.dumps({"problem": problem.name, **ev.as_json()}))
+        return 0
+    block = "in-plane 2×2 block of R" if ev.planar else "R (3×3)"
+    print(f"{problem.name}: {block}, v_Q = R v_P")
+    print(_format_matrix(ev.R))
+    print(f"sigma_max = {ev.sigma_max:.6e}")
+    return 0
+
+
+def _over(text: str) -> tuple[str, np.ndarray]:
+    key, sep, rng = text.partition("=")
+    parts = rng.split(":")
+    if not sep or len(parts) != 3:
+        raise ProblemError("--over", text, None, "expected KEY=START:STOP:COUNT")
+    try:
+        start, stop, count = float(parts[0]), float(parts[1]), int(parts[2])
+    except ValueError:
+        raise ProblemError("--over", text, None, "START and STOP must be numbers, COUNT an integer") from None
+    if count < 2:
+        raise ProblemError("--over", text, count, "COUNT must be at least 2")
+    return key.strip(), np.linspace(start, stop, count)
+
+
+def cmd_sweep(args) -> int:
+    from legopt.evaluate import sweep
+    from legopt.figures import sigma_curves
+    from legopt.files import atomic_text, atomic_write
+    problem = _problem(args)
+    key, xs = _over(args.over)
+    sig = sweep(problem, key, xs)
+    spec = problem.template.spec(key)
+    out = Path(args.out)
+    stem = f"{problem.name}-sweep-{key}"
+    rows = [f"{key} [{spec.unit}],sigma_max"] + [f"{x:.10g},{s:.12e}" for x, s in zip(xs, sig)]
+    atomic_text(out / f"{stem}.csv", "\n".join(rows) + "\n")
+    fixed = ", ".join(f"{k}={v:g}" for k, v in _settings(args.set).items())
+    atomic_write(out / f"{stem}.png", lambda tmp: sigma_curves(
+        tmp, xs, [(problem.name, sig)], xlabel=f"{key} [{spec.unit}]",
+        title=f"{problem.name}: σ_max against {key}" + (f" ({fixed})" if fixed else ""),
+        flexion_axis=(key == "ankle_angle")))
+    i = int(np.argmin(sig))
+    print(f"wrote {out / (stem + '.csv')} and {out / (stem + '.png')}: {len(xs)} points, "
+          f"min sigma_max = {sig[i]:.6e} at {key} = {xs[i]:g} {spec.unit}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = _Parser(prog="legopt", description="Design robot legs that transmit the least landing shock.")
+    sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    sub.add_parser("list", help="list the bundled problems").set_defaults(run=cmd_list)
+
+    def with_problem(name: str, help: str):
+        p = sub.add_parser(name, help=help)
+        p.add_argument("problem", metavar="NAME|FILE", help="a bundled problem name or a YAML file")
+        p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                       help="override a parameter (user units: degrees for angles); repeatable")
+        return p
+
+    ev = with_problem("evaluate", "print R and its largest singular value")
+    ev.add_argument("--json", action="store_true", help="print one JSON object")
+    ev.set_defaults(run=cmd_evaluate)
+    sw = with_problem("sweep", "σ_max against one parameter: a CSV and a PNG")
+    sw.add_argument("--over", required=True, metavar="KEY=START:STOP:COUNT")
+    sw.add_argument("--out", default=".", metavar="DIR", help="output folder (default: .)")
+    sw.set_defaults(run=cmd_sweep)
+    return ap
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.run(args)
+    except (ProblemError, LegError) as err:
+        print(f"legopt: error: {err}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+
+if __name__ == "__main__":
+    sys.exit(main())
