@@ -122,3 +122,41 @@ def joint_space_shock_matrix(leg: Leg) -> np.ndarray:
     H, JP, JQ = G.T @ m.H @ G, m.JP @ G, m.JQ @ G
     X = np.linalg.solve(H, JP.T)
     return JQ @ X @ np.linalg.inv(JP @ X)
+
+
+@dataclass(frozen=True)
+class Limb:
+    """Another limb of the robot, hanging from the torso: joints and bodies as in a ``Leg``, and its
+    foot point, held in point contact (three velocity constraints) when ``in_contact``."""
+
+    joints: tuple
+    bodies: tuple
+    foot: np.ndarray
+    in_contact: bool = True
+
+
+def constrained_torso(torso: Body, limbs: tuple[Limb, ...]) -> ConstrainedTorso:
+    """The rest of the robot in joint space, for eq. (5): H from kinetic energy, J = [1₆ 0 …] (the
+    first six coordinates are the torso's spatial velocity), K stacking the contact feet's point
+    Jacobians."""
+    N = 6 + sum(len(l.bodies) for l in limbs)
+    Jt = np.hstack([np.eye(6), np.zeros((6, N - 6))])
+    base = Frame(Jt[:3], Jt[3:])
+    H = body_energy_matrix(torso, base)
+    K = []
+    col = 6
+    for limb in limbs:
+        frame = base
+        for joint, body in zip(limb.joints, limb.bodies):
+            sel = np.zeros(N)
+            sel[col] = 1.0
+            col += 1
+            parent = frame
+            frame = parent.turned(joint.axis, joint.point, sel)
+            H = H + body_energy_matrix(body, frame)
+            if joint.rotor is not None:
+                spun = parent.turned(joint.rotor.axis, joint.rotor.point, float(np.asarray(joint.rotor.gear)) * sel)
+                H = H + body_energy_matrix(joint.rotor.body, spun)
+        if limb.in_contact:
+            K.append(frame.point(limb.foot))
+    return ConstrainedTorso(H=H, J=Jt, K=np.vstack(K) if K else np.zeros((0, N)))

@@ -25,10 +25,6 @@ def is_casadi(*xs: object) -> bool:
     return any(isinstance(x, _CASADI) for x in xs)
 
 
-def _flat(xs: Sequence) -> list:
-    return [x for x in xs]
-
-
 def column(x: object) -> Array:
     """A (k, 1) column from a sequence of scalars (numbers or CasADi scalars) or an array."""
     if isinstance(x, _CASADI):
@@ -106,3 +102,11 @@ def to_numpy(x: Array) -> np.ndarray:
     if isinstance(x, (ca.SX, ca.MX)):
         raise TypeError("to_numpy: value is symbolic; evaluate it through a casadi.Function first")
     return np.asarray(x, dtype=float)
+
+
+def fmin(a: Scalar, b: Scalar) -> Scalar:
+    return ca.fmin(a, b) if is_casadi(a, b) else np.minimum(a, b)
+
+
+def fmax(a: Scalar, b: Scalar) -> Scalar:
+    return ca.fmax(a, b) if is_casadi(a, b) else np.maximum(a, b)

@@ -37,6 +37,11 @@ def projected_inertia(H: np.ndarray, J: np.ndarray, K: np.ndarray) -> np.ndarray
             f"torso: only {dof} of 6 degrees of freedom remain under the {K.shape[0]} contact "
             f"constraints; eq. (5) needs all six (is the torso held fixed by the other limbs?)")
     Minv = JG @ np.linalg.solve(G.T @ H @ G, JG.T)
+    cond = np.linalg.cond(Minv)
+    if not cond < 1e13:
+        raise TorsoError(
+            f"torso: the other limbs' contacts nearly remove a torso freedom (condition number "
+            f"{cond:.1e}); eq. (5) cannot be inverted reliably at this configuration")
     IA = np.linalg.inv(Minv)
     return 0.5 * (IA + IA.T)
 
@@ -112,3 +117,31 @@ def transmission(leg: Leg) -> Array:
 def sigma_max(R: Array) -> float:
     """The largest singular value of a numeric R (numpy SVD): the worst-case shock ratio."""
     return float(np.linalg.svd(ops.to_numpy(R), compute_uv=False)[0])
+
+
+def sigma_max_squared(R: Array) -> Array:
+    """λmax(RᵀR) in closed form for a 2×2 or 3×3 R, on numbers and symbols alike.
+
+    2×2: tr/2 + √((tr/2)² − det).  3×3: the trigonometric solution of the symmetric eigenproblem
+    (O. K. Smith, 1961).  Smooth wherever the largest eigenvalue is simple; at R = 0 and where the
+    two largest singular values meet it is not differentiable (the optimiser uses the eigenvalue
+    bound instead).
+    """
+    M = R.T @ R
+    k = M.shape[0]
+    if k == 2:
+        half = 0.5 * (M[0, 0] + M[1, 1])
+        det = M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0]
+        return half + ops.sqrt(half * half - det)
+    if k != 3:
+        raise ValueError(f"sigma_max_squared: R must be 2×2 or 3×3, got {k}×{k}")
+    q = (M[0, 0] + M[1, 1] + M[2, 2]) / 3.0
+    off = M[0, 1] ** 2 + M[0, 2] ** 2 + M[1, 2] ** 2
+    p = ops.sqrt(((M[0, 0] - q) ** 2 + (M[1, 1] - q) ** 2 + (M[2, 2] - q) ** 2 + 2.0 * off) / 6.0)
+    Bm = (M - q * ops.eye(3)) / p
+    det = (Bm[0, 0] * (Bm[1, 1] * Bm[2, 2] - Bm[1, 2] * Bm[2, 1])
+           - Bm[0, 1] * (Bm[1, 0] * Bm[2, 2] - Bm[1, 2] * Bm[2, 0])
+           + Bm[0, 2] * (Bm[1, 0] * Bm[2, 1] - Bm[1, 1] * Bm[2, 0]))
+    r = det / 2.0
+    r = ops.fmin(ops.fmax(r, -1.0), 1.0)
+    return q + 2.0 * p * ops.cos(ops.arccos(r) / 3.0)
