@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from legopt.leg import LegError
-from legopt.problem import ProblemError, bundled_names, load
+from legopt.problem import NO_VALUE, ProblemError, bundled_names, load
 
 EXIT_BAD_INPUT = 2
 
@@ -25,7 +25,7 @@ def _settings(pairs: Sequence[str], flag: str = "--set") -> dict[str, str]:
     for pair in pairs:
         key, sep, value = pair.partition("=")
         if not sep or not key.strip():
-            raise ProblemError(flag, pair, None, "expected KEY=VALUE")
+            raise ProblemError(flag, pair, NO_VALUE, "expected KEY=VALUE")
         out[key.strip()] = value.strip()
     return out
 
@@ -64,11 +64,11 @@ def _over(text: str) -> tuple[str, np.ndarray]:
     key, sep, rng = text.partition("=")
     parts = rng.split(":")
     if not sep or len(parts) != 3:
-        raise ProblemError("--over", text, None, "expected KEY=START:STOP:COUNT")
+        raise ProblemError("--over", text, NO_VALUE, "expected KEY=START:STOP:COUNT")
     try:
         start, stop, count = float(parts[0]), float(parts[1]), int(parts[2])
     except ValueError:
-        raise ProblemError("--over", text, None, "START and STOP must be numbers, COUNT an integer") from None
+        raise ProblemError("--over", text, NO_VALUE, "START and STOP must be numbers, COUNT an integer") from None
     if count < 2:
         raise ProblemError("--over", text, count, "COUNT must be at least 2")
     return key.strip(), np.linspace(start, stop, count)
@@ -86,7 +86,7 @@ def cmd_sweep(args) -> int:
     stem = f"{problem.name}-sweep-{key}"
     rows = [f"{key} [{spec.unit}],sigma_max"] + [f"{x:.10g},{s:.12e}" for x, s in zip(xs, sig)]
     atomic_text(out / f"{stem}.csv", "\n".join(rows) + "\n")
-    fixed = ", ".join(f"{k}={v:g}" for k, v in _settings(args.set).items())
+    fixed = ", ".join(f"{k}={v}" for k, v in _settings(args.set).items())
     atomic_write(out / f"{stem}.png", lambda tmp: sigma_curves(
         tmp, xs, [(problem.name, sig)], xlabel=f"{key} [{spec.unit}]",
         title=f"{problem.name}: σ_max against {key}" + (f" ({fixed})" if fixed else ""),

@@ -13,7 +13,7 @@ import casadi as ca
 import numpy as np
 
 from legopt import shock
-from legopt.problem import Problem, ProblemError
+from legopt.problem import NO_VALUE, Problem, ProblemError
 from legopt.templates import Template
 
 
@@ -59,7 +59,7 @@ def sweep(problem: Problem, key: str, values: np.ndarray) -> np.ndarray:
     One mapped call of the compiled function; numpy SVD of every R."""
     template = problem.template
     if key not in template.names:
-        raise ProblemError("--over", key, None, f"unknown parameter; known: {', '.join(template.names)}")
+        raise ProblemError("--over", key, NO_VALUE, f"unknown parameter; known: {', '.join(template.names)}")
     spec = template.spec(key)
     for v in values:
         why = spec.violation(float(v))

@@ -25,16 +25,18 @@ import yaml
 from legopt.templates import TEMPLATES, Template
 
 
+NO_VALUE = object()   # for errors where there is no value to show
+
+
 class ProblemError(ValueError):
     """Bad problem input.  ``str(err)`` is one line: ``SOURCE: KEY: VALUE: why``."""
 
     def __init__(self, source: str, key: str, value: object, why: str) -> None:
         self.source, self.key, self.value, self.why = source, key, value, why
-        shown = "" if value is _MISSING else f" = {value!r}"
+        shown = "" if value is NO_VALUE else f" = {value!r}"
         super().__init__(f"{source}: {key}{shown}: {why}")
 
 
-_MISSING = object()
 TOP_KEYS = {"description", "leg", "parameters"}
 FREE_KEYS = {"min", "max", "init"}
 
@@ -118,7 +120,7 @@ def _parameter(template: Template, name: str, raw: object, source: str) -> tuple
             raise ProblemError(source, f"{key}.{k}", raw[k], f"unknown key; a free parameter has {sorted(FREE_KEYS)}")
     for k in ("min", "max"):
         if k not in raw:
-            raise ProblemError(source, f"{key}.{k}", _MISSING, "missing; a free parameter needs min and max")
+            raise ProblemError(source, f"{key}.{k}", NO_VALUE, "missing; a free parameter needs min and max")
     low, high = _number(raw["min"], source, f"{key}.min"), _number(raw["max"], source, f"{key}.max")
     if low > high:
         raise ProblemError(source, f"{key}.min", low, f"is greater than max = {high!r}")
@@ -142,13 +144,13 @@ def parse(data: object, *, name: str, source: str) -> Problem:
         raise ProblemError(source, "description", description, "must be text")
     leg = data.get("leg")
     if not isinstance(leg, Mapping):
-        raise ProblemError(source, "leg", leg if leg is not None else _MISSING, "must be a mapping such as {template: three-link}")
+        raise ProblemError(source, "leg", leg if leg is not None else NO_VALUE, "must be a mapping such as {template: three-link}")
     for k in leg:
         if k != "template":
             raise ProblemError(source, f"leg.{k}", leg[k], "unknown key; known: template")
     tname = leg.get("template")
     if tname not in TEMPLATES:
-        raise ProblemError(source, "leg.template", tname if tname is not None else _MISSING,
+        raise ProblemError(source, "leg.template", tname if tname is not None else NO_VALUE,
                            f"unknown template; known: {', '.join(TEMPLATES)}")
     template = TEMPLATES[tname]
     params = data.get("parameters", {}) or {}
@@ -165,10 +167,19 @@ def parse(data: object, *, name: str, source: str) -> Problem:
                    values=values, free=tuple(free))
 
 
+def _bundled_root():
+    """The folder of bundled problems: the installed ``legopt.problems`` package (the repository's
+    top-level ``problems/``, mapped there by pyproject), or that folder itself when legopt is imported
+    from a source checkout that was not installed."""
+    try:
+        return resources.files("legopt.problems")
+    except ModuleNotFoundError:
+        return Path(__file__).resolve().parent.parent / "problems"
+
+
 def bundled_names() -> list[str]:
     """Names of the problems shipped with legopt."""
-    root = resources.files("legopt.problems")
-    return sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".yaml"))
+    return sorted(p.name[:-5] for p in _bundled_root().iterdir() if p.name.endswith(".yaml"))
 
 
 def locate(ref: str) -> tuple[str, str, str]:
@@ -178,10 +189,10 @@ def locate(ref: str) -> tuple[str, str, str]:
         try:
             return path.stem, str(path), path.read_text(encoding="utf-8")
         except OSError as err:
-            raise ProblemError(str(path), "(file)", _MISSING, f"cannot be read: {err.strerror}") from None
-    res = resources.files("legopt.problems") / f"{ref}.yaml"
+            raise ProblemError(str(path), "(file)", NO_VALUE, f"cannot be read: {err.strerror}") from None
+    res = _bundled_root() / f"{ref}.yaml"
     if not res.is_file():
-        raise ProblemError(ref, "(problem)", _MISSING,
+        raise ProblemError(ref, "(problem)", NO_VALUE,
                            f"no such file and no bundled problem of that name; bundled: {', '.join(bundled_names())}")
     return ref, f"{ref}.yaml", res.read_text(encoding="utf-8")
 
@@ -194,5 +205,5 @@ def load(ref: str) -> Problem:
     except yaml.YAMLError as err:
         mark = getattr(err, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "(file)"
-        raise ProblemError(source, where, _MISSING, f"YAML syntax error: {getattr(err, 'problem', err)}") from None
+        raise ProblemError(source, where, NO_VALUE, f"YAML syntax error: {getattr(err, 'problem', err)}") from None
     return parse(data, name=name, source=source)

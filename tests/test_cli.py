@@ -1,0 +1,115 @@
+"""The command line as a user meets it: a fresh process, any working directory, exit codes."""
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+
+def legopt(*args, cwd):
+    return subprocess.run([sys.executable, "-m", "legopt", *args], cwd=cwd, capture_output=True, text=True)
+
+
+def test_list_names_the_bundled_problems_from_any_directory(tmp_path):
+    r = legopt("list", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    names = [line.split()[0] for line in r.stdout.splitlines()]
+    assert {"fig3", "fig5"} <= set(names)
+
+
+def test_evaluate_json_from_a_fresh_directory(tmp_path):
+    r = legopt("evaluate", "fig3", "--set", "ankle_angle=75", "--set", "r2=0.16", "--json", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["planar"] is True
+    assert len(out["R"]) == 2 and len(out["R"][0]) == 2
+    assert out["parameters"]["ankle_angle"] == 75.0 and out["parameters"]["r2"] == 0.16
+    assert 0.01 < out["sigma_max"] < 1.0
+    from legopt.shock import sigma_max
+    import numpy as np
+    assert abs(sigma_max(np.array(out["R"])) - out["sigma_max"]) < 1e-15
+
+
+def test_evaluate_ideal_leg_prints_zero_shock(tmp_path):
+    out = json.loads(legopt("evaluate", "fig3", "--json", cwd=tmp_path).stdout)
+    assert out["sigma_max"] <= 1e-12
+
+
+def test_evaluate_a_problem_file_by_path(tmp_path):
+    f = tmp_path / "mine.yaml"
+    f.write_text("leg: {template: three-link}\nparameters: {r2: 0.16, ankle_angle: 100}\n")
+    r = legopt("evaluate", str(f), "--json", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["problem"] == "mine"
+
+
+def test_evaluate_plain_text_names_the_block(tmp_path):
+    r = legopt("evaluate", "fig5", cwd=tmp_path)
+    assert r.returncode == 0 and "in-plane 2×2 block" in r.stdout and "sigma_max = " in r.stdout
+
+
+def test_sweep_writes_csv_and_png(tmp_path):
+    r = legopt("sweep", "fig5", "--over", "ankle_angle=60:120:13", "--set", "ankle_gear=15", "--out", "o", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    csv = (tmp_path / "o" / "fig5-sweep-ankle_angle.csv").read_text().splitlines()
+    assert csv[0] == "ankle_angle [deg],sigma_max" and len(csv) == 14
+    png = (tmp_path / "o" / "fig5-sweep-ankle_angle.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not list((tmp_path / "o").glob(".*tmp*"))      # no temporary files left behind
+    xs, ys = zip(*(map(float, line.split(",")) for line in csv[1:]))
+    assert xs[0] == 60 and xs[-1] == 120 and min(ys) > 0
+
+
+@pytest.mark.parametrize("args, fragment", [
+    (["evaluate", "fig3", "--set", "m1=-2"], "--set: m1 = -2.0: foot mass must be > 0 kg"),
+    (["evaluate", "fig3", "--set", "nope=1"], "--set: nope = '1': unknown parameter"),
+    (["evaluate", "fig3", "--set", "r1=abc"], "--set: r1 = 'abc': is not a number"),
+    (["evaluate", "fig3", "--set", "r1"], "--set: r1: expected KEY=VALUE"),
+    (["evaluate", "fig3", "--set", "ankle_angle=180"], "ankle_angle = 180.0"),
+    (["evaluate", "fig3", "--set", "ankle_angle=0"], "ankle_angle = 0.0"),
+    (["evaluate", "no-such-problem"], "no-such-problem: (problem): no such file and no bundled problem"),
+    (["sweep", "fig3", "--over", "ankle_angle=60:120"], "expected KEY=START:STOP:COUNT"),
+    (["sweep", "fig3", "--over", "zz=1:2:3"], "--over: zz"),
+    (["sweep", "fig3", "--over", "ankle_angle=10:190:5"], "ankle_angle = 190.0"),
+    (["frobnicate"], "invalid choice"),
+])
+def test_bad_command_line_input_is_one_line_and_exit_2(tmp_path, args, fragment):
+    r = legopt(*args, "--out", "o", cwd=tmp_path) if args[0] == "sweep" else legopt(*args, cwd=tmp_path)
+    assert r.returncode == 2
+    assert fragment in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+    assert r.stdout == ""
+    assert not (tmp_path / "o").exists()           # nothing written
+
+
+BAD_FILES = {
+    "syntax": ("leg: {template: three-link\nparameters: [\n", "line 2, column 11: YAML syntax error"),
+    "unknown_top_key": ("leg: {template: three-link}\ncolour: red\n", "colour = 'red': unknown key"),
+    "unknown_leg_key": ("leg: {template: three-link, wheels: 4}\n", "leg.wheels = 4: unknown key"),
+    "unknown_template": ("leg: {template: hexapod}\n", "leg.template = 'hexapod': unknown template"),
+    "unknown_parameter": ("leg: {template: three-link}\nparameters: {a9: 1}\n", "a9 = 1: unknown parameter"),
+    "wrong_type": ("leg: {template: three-link}\nparameters: {m1: heavy}\n", "parameters.m1 = 'heavy': must be a number"),
+    "negative_mass": ("leg: {template: three-link}\nparameters: {m2: -4}\n", "parameters.m2 = -4.0: lower-leg mass must be > 0"),
+    "negative_radius": ("leg: {template: three-link}\nparameters: {r1: -0.1}\n", "parameters.r1 = -0.1"),
+    "min_gt_max": ("leg: {template: three-link}\nparameters: {b1: {min: 0.1, max: 0.02}}\n", "parameters.b1.min = 0.1: is greater than max"),
+    "init_outside": ("leg: {template: three-link}\nparameters: {b1: {min: 0.02, max: 0.1, init: 0.2}}\n", "parameters.b1.init = 0.2: is outside"),
+    "free_key": ("leg: {template: three-link}\nparameters: {b1: {low: 0.02, max: 0.1}}\n", "parameters.b1.low = 0.02: unknown key"),
+    "angle": ("leg: {template: three-link}\nparameters: {ankle_angle: 200}\n", "parameters.ankle_angle = 200.0"),
+    "not_a_mapping": ("- just\n- a list\n", "(top level) = 'list': must be a mapping"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_FILES))
+def test_bad_problem_file_is_one_line_naming_file_key_value(tmp_path, case):
+    text, fragment = BAD_FILES[case]
+    f = tmp_path / f"{case}.yaml"
+    f.write_text(text)
+    (tmp_path / "o").mkdir()
+    (tmp_path / "o" / "keep.csv").write_text("previous results\n")
+    r = legopt("sweep", str(f), "--over", "ankle_angle=60:120:3", "--out", "o", cwd=tmp_path)
+    assert r.returncode == 2, r.stderr
+    line = r.stderr.strip()
+    assert len(line.splitlines()) == 1 and str(f) in line and fragment in line, line
+    assert sorted(p.name for p in (tmp_path / "o").iterdir()) == ["keep.csv"]
+    assert (tmp_path / "o" / "keep.csv").read_text() == "previous results\n"
