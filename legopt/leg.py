@@ -193,3 +193,18 @@ class Leg:
             Q=E @ self.Q + t,
             planar=False,
         )
+
+
+def compose(bodies: tuple[Body, ...] | list[Body]) -> Body:
+    """One rigid body from several rigidly joined ones: total mass, mass-weighted centre of mass, and
+    inertias moved to it by the parallel-axis theorem.  Numbers or symbols."""
+    if len(bodies) == 1:
+        return bodies[0]
+    m = sum((b.mass for b in bodies[1:]), bodies[0].mass)
+    c = sum((b.mass * b.com for b in bodies[1:]), bodies[0].mass * bodies[0].com) / m
+    I = None
+    for b in bodies:
+        d = b.com - c
+        term = b.inertia + b.mass * (ops.scalar(d.T @ d) * np.eye(3) - d @ d.T)
+        I = term if I is None else I + term
+    return Body(m, c, I)

@@ -11,8 +11,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from legopt import ops
-from legopt.leg import Body, FreeTorso, Joint, Leg, LegError, Rotor
-from legopt.ops import Scalar
+from legopt.leg import Body, FreeTorso, Joint, Leg, LegError, Rotor, compose
+from legopt.ops import Array, Scalar
 
 EZ = np.array([[0.0], [0.0], [1.0]])
 
@@ -47,11 +47,69 @@ class ParamSpec:
 
 
 @dataclass(frozen=True)
+class Part:
+    """A part rigidly fixed to a template link, in the link's frame (along, across, normal) [m]:
+    a point mass at ``at``, a uniform thin rod from ``at`` to ``to``, or a body of radius of
+    gyration ``radius`` (isotropic) centred at ``at``."""
+
+    kind: str
+    mass: Scalar
+    at: tuple[Scalar, Scalar, Scalar]
+    to: tuple[Scalar, Scalar, Scalar] | None = None
+    radius: Scalar = 0.0
+
+
+@dataclass(frozen=True)
+class LinkFrame:
+    """A link's frame in the world: origin and the columns along, across and normal."""
+
+    origin: Array
+    axes: Array
+
+    def point(self, local) -> Array:
+        return self.origin + self.axes @ ops.column(local)
+
+
+def part_body(part: Part, frame: LinkFrame) -> Body:
+    """The world-frame rigid body of one part."""
+    at = frame.point(part.at)
+    if part.kind == "point":
+        return Body(part.mass, at, np.zeros((3, 3)))
+    if part.kind == "body":
+        return Body(part.mass, at, (part.mass * part.radius * part.radius) * np.eye(3))
+    if part.kind == "rod":
+        d = frame.point(part.to) - at
+        return Body(part.mass, at + 0.5 * d, (part.mass / 12.0) * (ops.scalar(d.T @ d) * np.eye(3) - d @ d.T))
+    raise LegError(f"part: unknown kind {part.kind!r}; known: point, rod, body")
+
+
+def with_parts(body: Body, frame: LinkFrame, parts) -> Body:
+    """A link's own body composed with the parts fixed to it."""
+    return compose([body, *(part_body(p, frame) for p in parts)]) if parts else body
+
+
+def planar_frame(origin, toward) -> LinkFrame:
+    """The frame of a link in the x–y plane: along runs from ``origin`` to ``toward``, normal is z."""
+    o, t = ops.column(origin), ops.column(toward)
+    d = t - o
+    along = d / ops.sqrt(ops.scalar(d.T @ d))
+    across = ops.block([[-along[1, 0]], [along[0, 0]], [0.0]])
+    return LinkFrame(o, ops.block([[along, across, EZ]]))
+
+
+Build = Callable[[Mapping[str, Scalar], Mapping[str, tuple[Part, ...]]], Leg]
+
+
+@dataclass(frozen=True)
 class Template:
+    """A parametric leg.  ``build(values_si, parts)`` → Leg; ``links`` names the links that parts
+    may be fixed to, each with its frame described in ``doc``."""
+
     name: str
     doc: str
     params: tuple[ParamSpec, ...]
-    build: Callable[[Mapping[str, Scalar]], Leg]
+    build: Build
+    links: tuple[str, ...] = ()
 
     def spec(self, name: str) -> ParamSpec:
         for p in self.params:
@@ -67,17 +125,17 @@ class Template:
         return {p.name: p.default for p in self.params}
 
 
-def planar_body(m: Scalar, c: tuple[Scalar, Scalar], r: Scalar) -> Body:
+def planar_body(m: Scalar, c: Array, r: Scalar) -> Body:
     """A link in the x–y plane with mass m, centre of mass c and radius of gyration r about the
     z axis.  Its out-of-plane inertia is taken as m r² too (isotropic): the in-plane block of R does
     not depend on it, because motion in and out of the plane decouple for a body symmetric about it."""
-    return Body(m, ops.column([c[0], c[1], 0.0]), (m * r * r) * np.eye(3))
+    return Body(m, c, (m * r * r) * np.eye(3))
 
 
-def thin_rod(m: Scalar, start: tuple[Scalar, Scalar], length: Scalar, direction: np.ndarray) -> Body:
-    """A uniform thin rod in the plane: inertia m L²/12 about every axis normal to it, 0 along it."""
+def thin_rod(m: Scalar, start: Array, length: Scalar, direction: np.ndarray) -> Body:
+    """A uniform thin rod: inertia m L²/12 about every axis normal to it, 0 along it."""
     u = direction.reshape(3, 1) / np.linalg.norm(direction)
-    com = ops.column([start[0], start[1], 0.0]) + (length / 2.0) * u
+    com = start + (length / 2.0) * u
     return Body(m, com, (m * length * length / 12.0) * (np.eye(3) - u @ u.T))
 
 
@@ -89,27 +147,34 @@ def axial_rotor(J: Scalar, gear: Scalar, point) -> Rotor | None:
     return Rotor(Body(0.0, point, J * (EZ @ EZ.T)), EZ, point, gear)
 
 
-def _three_link(p: Mapping[str, Scalar]) -> Leg:
-    L1, L2 = p["a1"] + p["b1"], p["a2"] + p["b2"]
+def planar_triangle(L1: Scalar, L2: Scalar, theta: Scalar, what: str) -> tuple[Array, Array]:
+    """The middle joint and the top joint of two segments standing on P = origin: the first of length
+    L1 from P, the second of length L2 from its end, interior angle ``theta`` between them, the top
+    joint straight above P (y up) and the middle one behind (x < 0)."""
     if not ops.is_casadi(L1, L2) and (L1 <= 0 or L2 <= 0):
-        raise LegError(f"three-link: link lengths a1+b1 = {L1:g} and a2+b2 = {L2:g} must be positive")
-    th = p["ankle_angle"]
-    # Triangle P (origin) – ankle – knee, the knee straight above P, interior angle th at the ankle.
-    h = ops.sqrt(L1 * L1 + L2 * L2 - 2.0 * L1 * L2 * ops.cos(th))
-    knee = (0.0, h)
-    ankle = (-L1 * L2 * ops.sin(th) / h, (L1 * L1 + h * h - L2 * L2) / (2.0 * h))
-    foot_com = (p["a1"] / L1 * ankle[0], p["a1"] / L1 * ankle[1])
-    f2 = p["a2"] / L2
-    shank_com = (ankle[0] + f2 * (knee[0] - ankle[0]), ankle[1] + f2 * (knee[1] - ankle[1]))
-    K = ops.column([knee[0], knee[1], 0.0])
-    A = ops.column([ankle[0], ankle[1], 0.0])
-    thigh = thin_rod(p["upper_mass"], knee, p["upper_length"], np.array([0.0, 1.0, 0.0]))
+        raise LegError(f"{what}: segment lengths {L1:g} and {L2:g} must be positive")
+    h = ops.sqrt(L1 * L1 + L2 * L2 - 2.0 * L1 * L2 * ops.cos(theta))
+    middle = ops.column([-L1 * L2 * ops.sin(theta) / h, (L1 * L1 + h * h - L2 * L2) / (2.0 * h), 0.0])
+    top = ops.column([0.0, h, 0.0])
+    return middle, top
+
+
+def _three_link(p: Mapping[str, Scalar], parts: Mapping[str, tuple[Part, ...]] = {}) -> Leg:
+    L1, L2 = p["a1"] + p["b1"], p["a2"] + p["b2"]
+    A, K = planar_triangle(L1, L2, p["ankle_angle"], "three-link: a1+b1 and a2+b2")
+    P = np.zeros((3, 1))
+    foot, shank = planar_frame(P, A), planar_frame(A, K)
+    thigh = planar_frame(K, K + np.array([[0.0], [1.0], [0.0]]))
+    upper = thin_rod(p["upper_mass"], K, p["upper_length"], np.array([0.0, 1.0, 0.0]))
+    lower_body = planar_body(p["m2"], shank.point([p["a2"], 0.0, 0.0]), p["r2"])
+    foot_body = planar_body(p["m1"], foot.point([p["a1"], 0.0, 0.0]), p["r1"])
     return Leg(
-        torso=FreeTorso(thigh),
+        torso=FreeTorso(with_parts(upper, thigh, parts.get("upper_leg"))),
         joints=(Joint(EZ, K, axial_rotor(p["knee_rotor_inertia"], p["knee_gear"], K), "knee"),
                 Joint(EZ, A, axial_rotor(p["ankle_rotor_inertia"], p["ankle_gear"], A), "ankle")),
-        bodies=(planar_body(p["m2"], shank_com, p["r2"]), planar_body(p["m1"], foot_com, p["r1"])),
-        P=np.zeros((3, 1)),
+        bodies=(with_parts(lower_body, shank, parts.get("lower_leg")),
+                with_parts(foot_body, foot, parts.get("foot"))),
+        P=P,
         Q=K,
         planar=True,
     )
@@ -123,7 +188,9 @@ THREE_LINK = Template(
     name="three-link",
     doc=("The paper's planar three-link leg (Fig. 2): foot, lower leg, and an upper leg that is a free "
          "thin rod straight up from the knee; P at the origin, the knee directly above it, y up; Q is the knee "
-         "as a point of the upper leg.  Reported: the in-plane 2×2 block of R."),
+         "as a point of the upper leg.  Reported: the in-plane 2×2 block of R.  Links for parts: foot (origin P, "
+         "along → ankle), lower_leg (origin ankle, along → knee), upper_leg (origin knee, along straight up); "
+         "across is along rotated +90° about z."),
     params=(
         _length("a1", 0.20, "foot: P to the foot's centre of mass"),
         _length("b1", 0.05, "foot: centre of mass to the ankle"),
@@ -143,6 +210,7 @@ THREE_LINK = Template(
         ParamSpec("knee_gear", 1.0, "1", "knee gear ratio n (rotor turns / joint turn)"),
     ),
     build=_three_link,
+    links=("foot", "lower_leg", "upper_leg"),
 )
 
 TEMPLATES: dict[str, Template] = {THREE_LINK.name: THREE_LINK}

@@ -1,0 +1,132 @@
+"""Safe arithmetic expressions over parameters, parsed with ``ast`` and never ``eval``'d.
+
+Allowed: numbers, names, ``+ - * / **``, unary ``-``/``+``, parentheses, and the functions
+``sqrt sin cos tan``; ``pi`` is a name.  A constraint is one comparison (``<=``, ``>=``, ``==``), or a
+chain such as ``0.1 <= a1 + b1 <= 0.3``.  Names stand for values in user units (degrees for angles).
+Evaluation goes through ``legopt.ops``, so the same expression gives numbers or CasADi symbols.
+"""
+from __future__ import annotations
+
+import ast
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+from legopt import ops
+from legopt.ops import Scalar
+
+FUNCTIONS = {"sqrt": ops.sqrt, "sin": ops.sin, "cos": ops.cos,
+             "tan": lambda x: ops.sin(x) / ops.cos(x)}
+CONSTANTS = {"pi": math.pi}
+_BINOPS = {ast.Add: lambda a, b: a + b, ast.Sub: lambda a, b: a - b, ast.Mult: lambda a, b: a * b,
+           ast.Div: lambda a, b: a / b, ast.Pow: lambda a, b: a ** b}
+
+
+class ExpressionError(ValueError):
+    """The text is not a safe arithmetic expression; the message says which part."""
+
+
+@dataclass(frozen=True)
+class Expression:
+    text: str
+    tree: ast.AST
+    names: frozenset[str]
+
+    def __call__(self, env: Mapping[str, Scalar]) -> Scalar:
+        return _eval(self.tree, env)
+
+
+def _check(node: ast.AST, names: set[str]) -> None:
+    if isinstance(node, ast.Constant):
+        if isinstance(node.value, bool) or not isinstance(node.value, (int, float)):
+            raise ExpressionError(f"{node.value!r} is not a number")
+    elif isinstance(node, ast.Name):
+        if node.id not in CONSTANTS:
+            names.add(node.id)
+    elif isinstance(node, ast.BinOp) and type(node.op) in _BINOPS:
+        _check(node.left, names)
+        _check(node.right, names)
+    elif isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)):
+        _check(node.operand, names)
+    elif isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id in FUNCTIONS:
+        if len(node.args) != 1 or node.keywords:
+            raise ExpressionError(f"{node.func.id}() takes exactly one argument")
+        _check(node.args[0], names)
+    else:
+        raise ExpressionError(f"'{ast.unparse(node)}' is not allowed (only numbers, parameter names, + - * / **, "
+                              f"and {', '.join(FUNCTIONS)})")
+
+
+def _eval(node: ast.AST, env: Mapping[str, Scalar]) -> Scalar:
+    if isinstance(node, ast.Constant):
+        return float(node.value)
+    if isinstance(node, ast.Name):
+        return CONSTANTS[node.id] if node.id in CONSTANTS else env[node.id]
+    if isinstance(node, ast.BinOp):
+        return _BINOPS[type(node.op)](_eval(node.left, env), _eval(node.right, env))
+    if isinstance(node, ast.UnaryOp):
+        v = _eval(node.operand, env)
+        return -v if isinstance(node.op, ast.USub) else v
+    if isinstance(node, ast.Call):
+        return FUNCTIONS[node.func.id](_eval(node.args[0], env))
+    raise AssertionError(node)      # unreachable: _check vetted the tree
+
+
+def _parse(text: str) -> ast.AST:
+    if not isinstance(text, str) or not text.strip():
+        raise ExpressionError("must be a non-empty expression")
+    try:
+        return ast.parse(text.strip(), mode="eval").body
+    except SyntaxError as err:
+        raise ExpressionError(f"syntax error at column {err.offset}") from None
+
+
+def parse_expression(text: str) -> Expression:
+    tree = _parse(text)
+    names: set[str] = set()
+    _check(tree, names)
+    return Expression(text.strip(), tree, frozenset(names))
+
+
+@dataclass(frozen=True)
+class Constraint:
+    """``g(env) <= 0`` (or ``== 0`` when ``equality``), from the text of one comparison."""
+
+    text: str
+    lhs: Expression
+    rhs: Expression
+    equality: bool
+
+    @property
+    def names(self) -> frozenset[str]:
+        return self.lhs.names | self.rhs.names
+
+    def g(self, env: Mapping[str, Scalar]) -> Scalar:
+        return self.lhs(env) - self.rhs(env)
+
+
+def parse_constraint(text: str) -> list[Constraint]:
+    """One comparison or a chain of them → constraints of the form lhs − rhs ≤ 0 (or = 0)."""
+    tree = _parse(text)
+    if not isinstance(tree, ast.Compare):
+        raise ExpressionError("must be a comparison such as 'm1 + m2 <= 6.6'")
+    terms = [tree.left, *tree.comparators]
+    out = []
+    for left, op, right in zip(terms, tree.ops, terms[1:]):
+        lhs = Expression(ast.unparse(left), left, frozenset(_names(left)))
+        rhs = Expression(ast.unparse(right), right, frozenset(_names(right)))
+        if isinstance(op, (ast.LtE, ast.Lt)):
+            out.append(Constraint(text.strip(), lhs, rhs, False))
+        elif isinstance(op, (ast.GtE, ast.Gt)):
+            out.append(Constraint(text.strip(), rhs, lhs, False))
+        elif isinstance(op, ast.Eq):
+            out.append(Constraint(text.strip(), lhs, rhs, True))
+        else:
+            raise ExpressionError(f"comparison '{type(op).__name__}' is not allowed; use <=, >= or ==")
+    return out
+
+
+def _names(node: ast.AST) -> set[str]:
+    names: set[str] = set()
+    _check(node, names)
+    return names
