@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 
 from legopt.leg import LegError
-from legopt.problem import NO_VALUE, ProblemError, bundled_names, load
+from legopt.problem import NO_VALUE, ProblemError
+from legopt.schema import bundled_names, load
 
 EXIT_BAD_INPUT = 2
 
@@ -54,9 +55,13 @@ def cmd_evaluate(args) -> int:
         print(json.dumps({"problem": problem.name, **ev.as_json()}))
         return 0
     block = "in-plane 2×2 block of R" if ev.planar else "R (3×3)"
-    print(f"{problem.name}: {block}, v_Q = R v_P")
-    print(_format_matrix(ev.R))
-    print(f"sigma_max = {ev.sigma_max:.6e}")
+    for sc in ev.scenarios:
+        where = ", ".join(f"{k} = {v:g} {problem.unit(k)}".rstrip() for k, v in sc.settings.items())
+        print(f"{problem.name}{' (' + where + ')' if where else ''}: {block}, v_Q = R v_P")
+        print(_format_matrix(sc.R))
+        print(f"sigma_max = {sc.sigma_max:.6e}")
+    if len(ev.scenarios) > 1:
+        print(f"worst case over {len(ev.scenarios)} scenarios: sigma_max = {ev.sigma_max:.6e}")
     return 0
 
 
@@ -81,19 +86,19 @@ def cmd_sweep(args) -> int:
     problem = _problem(args)
     key, xs = _over(args.over)
     sig = sweep(problem, key, xs)
-    spec = problem.template.spec(key)
+    unit = problem.unit(key)
     out = Path(args.out)
     stem = f"{problem.name}-sweep-{key}"
-    rows = [f"{key} [{spec.unit}],sigma_max"] + [f"{x:.10g},{s:.12e}" for x, s in zip(xs, sig)]
+    rows = [f"{key} [{unit}],sigma_max"] + [f"{x:.10g},{s:.12e}" for x, s in zip(xs, sig)]
     atomic_text(out / f"{stem}.csv", "\n".join(rows) + "\n")
     fixed = ", ".join(f"{k}={v}" for k, v in _settings(args.set).items())
     atomic_write(out / f"{stem}.png", lambda tmp: sigma_curves(
-        tmp, xs, [(problem.name, sig)], xlabel=f"{key} [{spec.unit}]",
+        tmp, xs, [(problem.name, sig)], xlabel=f"{key} [{unit}]",
         title=f"{problem.name}: σ_max against {key}" + (f" ({fixed})" if fixed else ""),
         flexion_axis=(key == "ankle_angle")))
     i = int(np.argmin(sig))
     print(f"wrote {out / (stem + '.csv')} and {out / (stem + '.png')}: {len(xs)} points, "
-          f"min sigma_max = {sig[i]:.6e} at {key} = {xs[i]:g} {spec.unit}")
+          f"min sigma_max = {sig[i]:.6e} at {key} = {xs[i]:g} {unit}".rstrip())
     return 0
 
 

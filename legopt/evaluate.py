@@ -1,8 +1,8 @@
-"""Evaluate a problem's shock matrix: one design numerically, many through one compiled function.
+"""Evaluate a problem's shock: one design numerically, many through one compiled function.
 
-``shock_function`` builds R symbolically (CasADi SX) from the template once per process and returns a
-``casadi.Function`` of the chosen parameters (SI units); ``sweep`` maps it over a batch in one call.
-Both run the same ``legopt.shock`` code as the numeric path.
+``shock_function`` builds R symbolically (CasADi SX) once per problem, scenario and choice of inputs,
+and returns a ``casadi.Function`` of those parameters (user units); ``sweep`` maps it over a batch in
+one call.  Both run the same ``legopt.shock`` code as the numeric path of ``evaluate``.
 """
 from __future__ import annotations
 
@@ -14,62 +14,90 @@ import numpy as np
 
 from legopt import shock
 from legopt.problem import NO_VALUE, Problem, ProblemError
-from legopt.templates import Template
+
+
+@dataclass(frozen=True)
+class ScenarioResult:
+    settings: dict[str, float]     # the scenario's own parameter values (user units)
+    R: np.ndarray                  # the reported block: 2×2 in-plane for a planar leg, else 3×3
+    singular_values: np.ndarray
+
+    @property
+    def sigma_max(self) -> float:
+        return float(self.singular_values[0])
+
+    def as_json(self) -> dict:
+        return {"settings": self.settings, "sigma_max": self.sigma_max, "R": self.R.tolist(),
+                "singular_values": self.singular_values.tolist()}
 
 
 @dataclass(frozen=True)
 class Evaluation:
-    R: np.ndarray            # the reported block: 2×2 in-plane for a planar leg, else 3×3
-    sigma_max: float
-    singular_values: np.ndarray
+    scenarios: tuple[ScenarioResult, ...]
     planar: bool
-    parameters: dict[str, float]   # user units (degrees for angles)
+    parameters: dict[str, float]   # every parameter and derived quantity, user units (degrees for angles)
+
+    @property
+    def worst(self) -> ScenarioResult:
+        return max(self.scenarios, key=lambda s: s.sigma_max)
+
+    @property
+    def sigma_max(self) -> float:
+        return self.worst.sigma_max
 
     def as_json(self) -> dict:
-        return {"R": self.R.tolist(), "sigma_max": self.sigma_max,
-                "singular_values": self.singular_values.tolist(), "planar": self.planar,
-                "parameters": dict(self.parameters)}
+        return {"R": self.worst.R.tolist(), "sigma_max": self.sigma_max,
+                "singular_values": self.worst.singular_values.tolist(), "planar": self.planar,
+                "parameters": dict(self.parameters), "scenarios": [s.as_json() for s in self.scenarios]}
 
 
-def evaluate(problem: Problem) -> Evaluation:
-    """R and its singular values at the problem's current values, on the numeric (numpy) path."""
-    leg = problem.template.build(problem.si_values())
-    R = np.asarray(shock.transmission(leg), dtype=float)
-    sv = np.linalg.svd(R, compute_uv=False)
-    return Evaluation(R=R, sigma_max=float(sv[0]), singular_values=sv, planar=leg.planar,
-                      parameters=dict(problem.values))
+def scenario_result(problem: Problem, R: np.ndarray, k: int) -> ScenarioResult:
+    return ScenarioResult(dict(problem.scenarios[k]), R, np.linalg.svd(R, compute_uv=False))
 
 
-@lru_cache(maxsize=None)
-def shock_function(template: Template, names: tuple[str, ...] | None = None) -> ca.Function:
-    """R (the reported block) as a ``casadi.Function`` of the parameters ``names`` (SI units, in that
-    order; default all), the others left as inputs too: ``f(p_named, p_rest)``.  Built once."""
-    names = template.names if names is None else names
-    rest = tuple(n for n in template.names if n not in names)
-    p = ca.SX.sym("p", len(names))
-    q = ca.SX.sym("q", len(rest))
-    values = {n: p[i] for i, n in enumerate(names)} | {n: q[i] for i, n in enumerate(rest)}
-    leg = template.build(values)
-    R = shock.transmission(leg)
-    return ca.Function("R", [p, q], [R], ["p", "rest"], ["R"])
+def evaluate(problem: Problem, values: dict[str, float] | None = None) -> Evaluation:
+    """R and its singular values for every scenario, on the numeric (numpy) path, at the problem's
+    values or at ``values`` (user units, e.g. an optimum)."""
+    results, planar = [], False
+    for k in range(len(problem.scenarios)):
+        leg = problem.leg(problem.environment(values, k))
+        planar = leg.planar
+        results.append(scenario_result(problem, np.asarray(shock.transmission(leg), dtype=float), k))
+    env = problem.environment(values, 0)
+    params = {n: float(env[n]) for n in problem.units if n in env}
+    return Evaluation(tuple(results), planar, params)
+
+
+@lru_cache(maxsize=256)
+def shock_function(problem: Problem, names: tuple[str, ...], scenario: int = 0) -> ca.Function:
+    """R (the reported block) for one scenario as a ``casadi.Function`` of the parameters ``names``
+    (user units, in that order); every other parameter at the problem's value.  Built once."""
+    x = ca.SX.sym("x", len(names))
+    env = problem.environment({n: x[i] for i, n in enumerate(names)}, scenario)
+    return ca.Function("R", [x], [shock.transmission(problem.leg(env))], ["x"], ["R"])
+
+
+def batch_R(problem: Problem, names: tuple[str, ...], X: np.ndarray, scenario: int = 0) -> np.ndarray:
+    """R at each column of X (len(names) × N) through one mapped call: an (N, k, k) array."""
+    f = shock_function(problem, names, scenario)
+    N = X.shape[1]
+    Rs = np.asarray(f.map(N)(X))
+    k = Rs.shape[0]
+    return Rs.reshape(k, N, k).transpose(1, 0, 2)     # casadi stacks the batch column-wise
 
 
 def sweep(problem: Problem, key: str, values: np.ndarray) -> np.ndarray:
-    """σ_max at each value of parameter ``key`` (user units), others at the problem's values.
-    One mapped call of the compiled function; numpy SVD of every R."""
-    template = problem.template
-    if key not in template.names:
-        raise ProblemError("--over", key, NO_VALUE, f"unknown parameter; known: {', '.join(template.names)}")
-    spec = template.spec(key)
-    for v in values:
-        why = spec.violation(float(v))
-        if why:
-            raise ProblemError("--over", key, float(v), f"{spec.doc} {why}")
-    f = shock_function(template, (key,))
-    si = problem.si_values()
-    rest = np.array([si[n] for n in template.names if n != key])
-    batch = f.map(len(values))
-    Rs = np.asarray(batch(np.asarray(values, float)[None, :] * spec.to_si, np.tile(rest[:, None], len(values))))
-    k = Rs.shape[0]
-    Rs = Rs.reshape(k, len(values), k).transpose(1, 0, 2)   # casadi stacks the batch column-wise
-    return np.linalg.svd(Rs, compute_uv=False)[:, 0]
+    """The worst-case σ_max over the problem's scenarios at each value of ``key`` (user units)."""
+    if key not in problem.parameter_names:
+        raise ProblemError("--over", key, NO_VALUE, f"unknown parameter; known: {', '.join(problem.parameter_names)}")
+    if key in problem.template.names:
+        spec = problem.template.spec(key)
+        for v in values:
+            why = spec.violation(float(v))
+            if why:
+                raise ProblemError("--over", key, float(v), f"{spec.doc} {why}")
+    X = np.asarray(values, float)[None, :]
+    worst = np.zeros(len(values))
+    for k in range(len(problem.scenarios)):
+        worst = np.maximum(worst, np.linalg.svd(batch_R(problem, (key,), X, k), compute_uv=False)[:, 0])
+    return worst

@@ -1,44 +1,50 @@
-"""Design problems: YAML → a validated, frozen ``Problem``.  Knows nothing of solvers or reports.
+"""A design problem: a validated, frozen value.  Knows nothing of files, solvers or reports.
 
-Schema (user units: degrees for angles, SI otherwise)::
+``legopt.schema`` reads it from YAML; this module says what its names mean and turns it into legs
+(numbers or CasADi symbols).  The YAML it comes from (user units: degrees for angles, SI otherwise)::
 
     description: text
-    leg: {template: three-link}
+    leg:
+      template: three-link                    # see `legopt.templates`
+      parts:                                  # optional: parts rigidly fixed to template links
+        lower_leg:
+          - point: {mass: dead_mass, at: ["0.41 + extension", 0]}
+          - rod:   {mass: 0.2, at: [0, 0], to: [0.1, 0]}
+          - body:  {mass: 0.3, at: [0.2, 0.01], radius_of_gyration: 0.02}
     parameters:
-      NAME: 0.2                              # fixed value
-      NAME: {min: 0.02, max: 0.1, init: 0.08} # free design variable (used by `legopt solve`)
-
-Every template parameter not named keeps the template's default.  Every error is a ``ProblemError``
-whose one-line message names the file, the key and the offending value.
+      a1: 0.2                                 # fixed (a template parameter, or one of your own)
+      b1: {min: 0.02, max: 0.10, init: 0.08}  # free design variable
+      b2: "0.41 - a2"                         # defined by an expression
+      dead_mass: {min: 0, max: 1, init: 0.1, unit: kg}
+    derived: {total: "m1 + m2 + dead_mass"}   # named quantities for constraints
+    constraints: ["total <= 6.6", "0.1 <= a1 + b1 <= 0.3", "leg_mass <= 7"]
+    scenarios: {ankle_angle: [80, 90, 100]}   # or a list of mappings; objective: the worst case
+    objective: sigma_max
 """
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
-from importlib import resources
-from pathlib import Path
 from types import MappingProxyType
 
-import yaml
-
-from legopt.templates import TEMPLATES, Template
-
+from legopt import ops
+from legopt.expr import Constraint, Expression
+from legopt.leg import Leg, LegError
+from legopt.ops import Scalar
+from legopt.templates import ParamSpec, Part, Template
 
 NO_VALUE = object()   # for errors where there is no value to show
+BUILTINS = ("leg_mass",)   # names a constraint may use that the built leg provides
 
 
 class ProblemError(ValueError):
-    """Bad problem input.  ``str(err)`` is one line: ``SOURCE: KEY: VALUE: why``."""
+    """Bad problem input.  ``str(err)`` is one line: ``SOURCE: KEY = VALUE: why``."""
 
     def __init__(self, source: str, key: str, value: object, why: str) -> None:
         self.source, self.key, self.value, self.why = source, key, value, why
         shown = "" if value is NO_VALUE else f" = {value!r}"
         super().__init__(f"{source}: {key}{shown}: {why}")
-
-
-TOP_KEYS = {"description", "leg", "parameters"}
-FREE_KEYS = {"min", "max", "init"}
 
 
 @dataclass(frozen=True)
@@ -52,158 +58,135 @@ class FreeParam:
 
 
 @dataclass(frozen=True)
+class PartSpec:
+    """A part as written: its kind, link and expressions for mass, position(s) and radius."""
+
+    link: str
+    kind: str
+    mass: Expression
+    at: tuple[Expression, ...]
+    to: tuple[Expression, ...] | None = None
+    radius: Expression | None = None
+
+
+@dataclass(frozen=True, eq=False)      # identity equality: a problem is a value, cached by identity
 class Problem:
-    """A validated design problem.  ``values`` holds every template parameter in user units (the
-    fixed ones, and the starting value of the free ones)."""
+    """A validated design problem.
+
+    ``values`` holds every numeric parameter in user units (fixed ones, and the starting value of the
+    free ones); ``expressions`` the parameters and derived quantities defined by expressions, in an
+    order in which each depends only on earlier ones; ``scenarios`` the landing configurations, each a
+    mapping of parameter overrides (the objective is the worst case over them).
+    """
 
     name: str
     source: str
     description: str
     template: Template
     values: Mapping[str, float]
+    units: Mapping[str, str]
     free: tuple[FreeParam, ...] = ()
+    expressions: tuple[tuple[str, Expression], ...] = ()
+    derived: frozenset[str] = frozenset()
+    parts: tuple[PartSpec, ...] = ()
+    constraints: tuple[Constraint, ...] = ()
+    scenarios: tuple[Mapping[str, float], ...] = (MappingProxyType({}),)
+    text: str = ""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "values", MappingProxyType(dict(self.values)))
+        object.__setattr__(self, "units", MappingProxyType(dict(self.units)))
 
-    def si_values(self) -> dict[str, float]:
-        """Every parameter in SI units (radians for angles), ready for ``template.build``."""
-        return {k: v * self.template.spec(k).to_si for k, v in self.values.items()}
+    # -- what the names mean ---------------------------------------------------------------------
+    @property
+    def parameter_names(self) -> tuple[str, ...]:
+        """Every parameter (template ones first, then the problem's own); not derived quantities."""
+        own = [n for n in self.units if n not in self.template.names and n not in self.derived]
+        return self.template.names + tuple(own)
 
+    def unit(self, name: str) -> str:
+        return self.units.get(name, "")
+
+    def scenario_names(self) -> tuple[str, ...]:
+        return tuple(sorted({k for s in self.scenarios for k in s}))
+
+    # -- numbers or symbols ------------------------------------------------------------------------
+    def environment(self, overrides: Mapping[str, Scalar] | None = None, scenario: int = 0) -> dict[str, Scalar]:
+        """Every parameter and derived quantity (user units) for one scenario: the problem's values,
+        then the scenario's, then ``overrides`` (numbers or CasADi symbols, e.g. the free ones), then
+        the expressions in dependency order (an overridden name keeps its override)."""
+        overrides = overrides or {}
+        env: dict[str, Scalar] = dict(self.values) | dict(self.scenarios[scenario]) | dict(overrides)
+        for name, ex in self.expressions:
+            if name not in overrides:
+                env[name] = ex(env)
+        return env
+
+    def leg(self, env: Mapping[str, Scalar]) -> Leg:
+        """The template's leg at ``env`` (user units in, SI to the template).  Numeric values that a
+        template parameter cannot take (from an expression, or a sweep) raise ``LegError``."""
+        si = {}
+        for spec in self.template.params:
+            v = env[spec.name]
+            if not ops.is_casadi(v):
+                why = spec.violation(float(v))
+                if why:
+                    raise LegError(f"{self.source}: parameter {spec.name} = {float(v):g}: {spec.doc} {why}")
+            si[spec.name] = v * spec.to_si
+        parts: dict[str, list[Part]] = {}
+        for ps in self.parts:
+            m = ps.mass(env)
+            if not ops.is_casadi(m) and float(m) < 0:
+                raise LegError(f"{self.source}: part on {ps.link}: mass {ps.mass.text} = {float(m):g} kg is negative")
+            pad = lambda xs: tuple(x(env) for x in xs) + (0.0,) * (3 - len(xs))
+            parts.setdefault(ps.link, []).append(Part(
+                kind=ps.kind, mass=m, at=pad(ps.at), to=None if ps.to is None else pad(ps.to),
+                radius=0.0 if ps.radius is None else ps.radius(env)))
+        return self.template.build(si, {k: tuple(v) for k, v in parts.items()})
+
+    @staticmethod
+    def leg_quantities(leg: Leg) -> dict[str, Scalar]:
+        """Built-in names for constraints: ``leg_mass``, the mass of bodies 1…n with their parts."""
+        return {"leg_mass": sum((b.mass for b in leg.bodies[1:]), leg.bodies[0].mass)}
+
+    # -- edits -------------------------------------------------------------------------------------
     def with_settings(self, settings: Mapping[str, str], *, source: str = "--set") -> "Problem":
-        """The problem with ``--set KEY=VALUE`` overrides applied: each named parameter becomes fixed."""
+        """``--set KEY=VALUE`` overrides: each named parameter becomes fixed at that value, for every
+        scenario (scenarios that then coincide are merged)."""
         values = dict(self.values)
         fixed = set()
         for key, text in settings.items():
-            spec = _spec(self.template, key, source, text)
+            if key not in self.parameter_names:
+                raise ProblemError(source, key, text,
+                                   f"unknown parameter; known: {', '.join(self.parameter_names)}")
             try:
                 value = float(text)
             except (TypeError, ValueError):
                 raise ProblemError(source, key, text, "is not a number") from None
-            _check_physical(spec, value, source, key)
+            if not math.isfinite(value):
+                raise ProblemError(source, key, text, "must be finite")
+            if key in self.template.names:
+                check_physical(self.template.spec(key), value, source, key)
             values[key] = value
             fixed.add(key)
-        return replace(self, values=values, free=tuple(p for p in self.free if p.name not in fixed))
+        scenarios = []
+        for s in self.scenarios:
+            s = MappingProxyType({k: v for k, v in s.items() if k not in fixed})
+            if s not in scenarios:
+                scenarios.append(s)
+        return replace(self, values=values, free=tuple(p for p in self.free if p.name not in fixed),
+                       expressions=tuple((n, e) for n, e in self.expressions if n not in fixed),
+                       scenarios=tuple(scenarios))
+
+    def with_values(self, values: Mapping[str, float]) -> "Problem":
+        """The same problem with new starting values for free parameters (e.g. a reloaded optimum)."""
+        free = tuple(replace(p, init=min(max(float(values.get(p.name, p.init)), p.low), p.high)) for p in self.free)
+        return replace(self, values=dict(self.values) | {p.name: p.init for p in free}, free=free)
 
 
-def _spec(template: Template, key: str, source: str, value: object):
-    try:
-        return template.spec(key)
-    except KeyError:
-        raise ProblemError(source, key, value,
-                           f"unknown parameter of template {template.name!r}; known: {', '.join(template.names)}") from None
 
-
-def _number(x: object, source: str, key: str) -> float:
-    if isinstance(x, bool) or not isinstance(x, (int, float)):
-        raise ProblemError(source, key, x, "must be a number")
-    if not math.isfinite(float(x)):
-        raise ProblemError(source, key, x, "must be finite")
-    return float(x)
-
-
-def _check_physical(spec, value: float, source: str, key: str) -> None:
+def check_physical(spec: ParamSpec, value: float, source: str, key: str) -> None:
+    """A template parameter's value must be physical (a mass > 0, an angle in range, …)."""
     why = spec.violation(value)
     if why:
         raise ProblemError(source, key, value, f"{spec.doc} {why}")
-
-
-def _parameter(template: Template, name: str, raw: object, source: str) -> tuple[float, FreeParam | None]:
-    key = f"parameters.{name}"
-    spec = _spec(template, name, source, raw)
-    if not isinstance(raw, Mapping):
-        value = _number(raw, source, key)
-        _check_physical(spec, value, source, key)
-        return value, None
-    for k in raw:
-        if k not in FREE_KEYS:
-            raise ProblemError(source, f"{key}.{k}", raw[k], f"unknown key; a free parameter has {sorted(FREE_KEYS)}")
-    for k in ("min", "max"):
-        if k not in raw:
-            raise ProblemError(source, f"{key}.{k}", NO_VALUE, "missing; a free parameter needs min and max")
-    low, high = _number(raw["min"], source, f"{key}.min"), _number(raw["max"], source, f"{key}.max")
-    if low > high:
-        raise ProblemError(source, f"{key}.min", low, f"is greater than max = {high!r}")
-    _check_physical(spec, low, source, f"{key}.min")
-    _check_physical(spec, high, source, f"{key}.max")
-    init = _number(raw.get("init", 0.5 * (low + high)), source, f"{key}.init")
-    if not low <= init <= high:
-        raise ProblemError(source, f"{key}.init", init, f"is outside [min, max] = [{low!r}, {high!r}]")
-    return init, FreeParam(name, low, high, init)
-
-
-def parse(data: object, *, name: str, source: str) -> Problem:
-    """Validate already-loaded YAML data into a Problem."""
-    if not isinstance(data, Mapping):
-        raise ProblemError(source, "(top level)", type(data).__name__, "must be a mapping of keys")
-    for k in data:
-        if k not in TOP_KEYS:
-            raise ProblemError(source, str(k), data[k], f"unknown key; known: {', '.join(sorted(TOP_KEYS))}")
-    description = data.get("description", "")
-    if not isinstance(description, str):
-        raise ProblemError(source, "description", description, "must be text")
-    leg = data.get("leg")
-    if not isinstance(leg, Mapping):
-        raise ProblemError(source, "leg", leg if leg is not None else NO_VALUE, "must be a mapping such as {template: three-link}")
-    for k in leg:
-        if k != "template":
-            raise ProblemError(source, f"leg.{k}", leg[k], "unknown key; known: template")
-    tname = leg.get("template")
-    if tname not in TEMPLATES:
-        raise ProblemError(source, "leg.template", tname if tname is not None else NO_VALUE,
-                           f"unknown template; known: {', '.join(TEMPLATES)}")
-    template = TEMPLATES[tname]
-    params = data.get("parameters", {}) or {}
-    if not isinstance(params, Mapping):
-        raise ProblemError(source, "parameters", params, "must be a mapping of name: value")
-    values = template.defaults()
-    free = []
-    for pname, raw in params.items():
-        value, fp = _parameter(template, str(pname), raw, source)
-        values[str(pname)] = value
-        if fp is not None:
-            free.append(fp)
-    return Problem(name=name, source=source, description=description.strip(), template=template,
-                   values=values, free=tuple(free))
-
-
-def _bundled_root():
-    """The folder of bundled problems: the installed ``legopt.problems`` package (the repository's
-    top-level ``problems/``, mapped there by pyproject), or that folder itself when legopt is imported
-    from a source checkout that was not installed."""
-    try:
-        return resources.files("legopt.problems")
-    except ModuleNotFoundError:
-        return Path(__file__).resolve().parent.parent / "problems"
-
-
-def bundled_names() -> list[str]:
-    """Names of the problems shipped with legopt."""
-    return sorted(p.name[:-5] for p in _bundled_root().iterdir() if p.name.endswith(".yaml"))
-
-
-def locate(ref: str) -> tuple[str, str, str]:
-    """NAME or FILE → (name, source label, text)."""
-    path = Path(ref)
-    if ref.endswith((".yaml", ".yml")) or path.is_file():
-        try:
-            return path.stem, str(path), path.read_text(encoding="utf-8")
-        except OSError as err:
-            raise ProblemError(str(path), "(file)", NO_VALUE, f"cannot be read: {err.strerror}") from None
-    res = _bundled_root() / f"{ref}.yaml"
-    if not res.is_file():
-        raise ProblemError(ref, "(problem)", NO_VALUE,
-                           f"no such file and no bundled problem of that name; bundled: {', '.join(bundled_names())}")
-    return ref, f"{ref}.yaml", res.read_text(encoding="utf-8")
-
-
-def load(ref: str) -> Problem:
-    """Load and validate a problem by bundled name or by path."""
-    name, source, text = locate(ref)
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "(file)"
-        raise ProblemError(source, where, NO_VALUE, f"YAML syntax error: {getattr(err, 'problem', err)}") from None
-    return parse(data, name=name, source=source)

@@ -213,4 +213,166 @@ THREE_LINK = Template(
     links=("foot", "lower_leg", "upper_leg"),
 )
 
-TEMPLATES: dict[str, Template] = {THREE_LINK.name: THREE_LINK}
+def _two_link(p: Mapping[str, Scalar], parts: Mapping[str, tuple[Part, ...]] = {}) -> Leg:
+    L1, L2 = p["a1"] + p["b1"], p["a2"] + p["b2"]
+    K, H = planar_triangle(L1, L2, p["knee_angle"], "two-link: a1+b1 and a2+b2")
+    P = np.zeros((3, 1))
+    shank, thigh = planar_frame(P, K), planar_frame(K, H)
+    torso_frame = planar_frame(H, H + np.array([[0.0], [1.0], [0.0]]))
+    torso = planar_body(p["torso_mass"], torso_frame.point([p["torso_com_height"], 0.0, 0.0]), p["torso_r"])
+    return Leg(
+        torso=FreeTorso(with_parts(torso, torso_frame, parts.get("torso"))),
+        joints=(Joint(EZ, H, axial_rotor(p["hip_rotor_inertia"], p["hip_gear"], H), "hip"),
+                Joint(EZ, K, axial_rotor(p["knee_rotor_inertia"], p["knee_gear"], K), "knee")),
+        bodies=(with_parts(planar_body(p["m2"], thigh.point([p["a2"], 0.0, 0.0]), p["r2"]), thigh, parts.get("thigh")),
+                with_parts(planar_body(p["m1"], shank.point([p["a1"], 0.0, 0.0]), p["r1"]), shank, parts.get("shank"))),
+        P=P,
+        Q=H,
+        planar=True,
+    )
+
+
+TWO_LINK = Template(
+    name="two-link",
+    doc=("A planar two-link quadruped leg: shank from the foot point P (origin) to the knee, thigh from the knee to "
+         "the hip, the hip straight above P, y up; the torso a free body whose centre of mass is torso_com_height "
+         "above the hip; Q is the hip as a point of the torso.  The paper's ideal design carries over with the "
+         "shank as 'foot' and the thigh as 'lower leg' (a_i b_i = r_i², knee at 90°).  Links for parts: shank "
+         "(origin P, along → knee), thigh (origin knee, along → hip), torso (origin hip, along straight up)."),
+    params=(
+        _length("a1", 0.14, "shank: P to the shank's centre of mass"),
+        _length("b1", 0.06, "shank: centre of mass to the knee"),
+        ParamSpec("m1", 0.3, "kg", "shank mass", low=0.0, open_low=True),
+        ParamSpec("r1", 0.07, "m", "shank radius of gyration about its centre of mass", low=0.0, open_low=True),
+        _length("a2", 0.08, "thigh: knee to the thigh's centre of mass"),
+        _length("b2", 0.12, "thigh: centre of mass to the hip"),
+        ParamSpec("m2", 1.2, "kg", "thigh mass", low=0.0, open_low=True),
+        ParamSpec("r2", 0.07, "m", "thigh radius of gyration about its centre of mass", low=0.0, open_low=True),
+        ParamSpec("knee_angle", 90.0, "deg", "interior angle at the knee between knee→P and knee→hip",
+                  low=0.0, high=180.0, open_low=True, open_high=True),
+        ParamSpec("torso_mass", 12.0, "kg", "torso mass (the rest of the robot, lumped)", low=0.0, open_low=True),
+        ParamSpec("torso_r", 0.2, "m", "torso radius of gyration about its centre of mass", low=0.0, open_low=True),
+        ParamSpec("torso_com_height", 0.0, "m", "torso centre of mass above the hip"),
+        ParamSpec("hip_rotor_inertia", 0.0, "kg m^2", "hip motor rotor inertia (housed in the torso)", low=0.0),
+        ParamSpec("hip_gear", 1.0, "1", "hip gear ratio n"),
+        ParamSpec("knee_rotor_inertia", 0.0, "kg m^2", "knee motor rotor inertia (housed in the thigh)", low=0.0),
+        ParamSpec("knee_gear", 1.0, "1", "knee gear ratio n"),
+    ),
+    build=_two_link,
+    links=("shank", "thigh", "torso"),
+)
+
+
+def _rx(a: Scalar) -> Array:
+    c, s_ = ops.cos(a), ops.sin(a)
+    return ops.block([[1.0, 0.0, 0.0], [0.0, c, -s_], [0.0, s_, c]])
+
+
+def _down(a: Scalar) -> Array:
+    """(0, 0, −1) turned by a about y: the direction of a limb pitched forward by a."""
+    return ops.column([ops.sin(a), 0.0, -ops.cos(a)])
+
+
+def _frame3(origin: Array, along: Array, across: Array) -> LinkFrame:
+    normal = ops.block([[along[1, 0] * across[2, 0] - along[2, 0] * across[1, 0]],
+                        [along[2, 0] * across[0, 0] - along[0, 0] * across[2, 0]],
+                        [along[0, 0] * across[1, 0] - along[1, 0] * across[0, 0]]])
+    return LinkFrame(origin, ops.block([[along, across, normal]]))
+
+
+def _quadruped_3d(p: Mapping[str, Scalar], parts: Mapping[str, tuple[Part, ...]] = {}) -> Leg:
+    ex, ey = np.array([[1.0], [0.0], [0.0]]), np.array([[0.0], [1.0], [0.0]])
+    Rab = _rx(p["haa"])
+    side = Rab @ ey                                      # the HFE and KFE axis, turned by abduction
+    H = ops.column([p["hip_x"], p["hip_y"], 0.0])
+    H2 = H + p["hip_offset"] * side                      # HFE: offset sideways from HAA
+    d1 = Rab @ _down(p["hfe"])
+    K = H2 + p["l_thigh"] * d1
+    d2 = Rab @ _down(p["hfe"] + p["kfe"])
+    F = K + p["l_shank"] * d2
+    torso_f = LinkFrame(np.zeros((3, 1)), np.eye(3))
+    hip_f, thigh_f, shank_f = _frame3(H, side, ex), _frame3(H2, d1, side), _frame3(K, d2, side)
+    Ic = p["torso_mass"] * ops.block([[p["torso_rx"] ** 2, 0.0, 0.0], [0.0, p["torso_ry"] ** 2, 0.0], [0.0, 0.0, p["torso_rz"] ** 2]])
+    torso = Body(p["torso_mass"], np.zeros((3, 1)), Ic)
+
+    def link(m, frame, a, r):
+        return Body(m, frame.point([a, 0.0, 0.0]), (m * r * r) * np.eye(3))
+
+    def rotor(name, axis, point):
+        J = p[f"{name}_rotor_inertia"]
+        if not ops.is_casadi(J) and float(J) == 0.0:
+            return None
+        return Rotor(Body(0.0, point, J * (axis @ axis.T)), axis, point, p[f"{name}_gear"])
+
+    return Leg(
+        torso=FreeTorso(with_parts(torso, torso_f, parts.get("torso"))),
+        joints=(Joint(ex, H, rotor("haa", ex, H), "haa"),
+                Joint(side, H2, rotor("hfe", side, H2), "hfe"),
+                Joint(side, K, rotor("kfe", side, K), "kfe")),
+        bodies=(with_parts(link(p["m_hip"], hip_f, p["a_hip"], p["r_hip"]), hip_f, parts.get("hip")),
+                with_parts(link(p["m_thigh"], thigh_f, p["a_thigh"], p["r_thigh"]), thigh_f, parts.get("thigh")),
+                with_parts(link(p["m_shank"], shank_f, p["a_shank"], p["r_shank"]), shank_f, parts.get("shank"))),
+        P=F,
+        Q=ops.column([p["q_x"], p["q_y"], p["q_z"]]),
+        planar=False,
+    )
+
+
+def _mass(name, default, doc):
+    return ParamSpec(name, default, "kg", doc, low=0.0, open_low=True)
+
+
+def _radius(name, default, doc):
+    return ParamSpec(name, default, "m", doc, low=0.0, open_low=True)
+
+
+def _angle(name, default, doc):
+    return ParamSpec(name, default, "deg", doc, low=-180.0, high=180.0)
+
+
+QUADRUPED_3D = Template(
+    name="quadruped-3d",
+    doc=("A 3-D quadruped leg (x forward, y left, z up, torso centre of mass at the origin): hip abduction HAA about "
+         "x through (hip_x, hip_y, 0), then hip flexion HFE and knee KFE about the abducted y axis, HFE offset "
+         "sideways by hip_offset; thigh and shank hang down, pitched forward by hfe and hfe + kfe.  P is the end "
+         "of the shank, Q the torso point (q_x, q_y, q_z).  σ_max is the full 3×3 one.  Motors on every joint, "
+         "rotors housed in the parent (torso, hip, thigh).  Links for parts: torso (world axes), hip (origin HAA, "
+         "along the abducted y axis), thigh (origin HFE, along → knee), shank (origin knee, along → foot); across "
+         "is the abducted y axis for thigh and shank."),
+    params=(
+        _mass("torso_mass", 12.0, "torso mass"),
+        _radius("torso_rx", 0.08, "torso radius of gyration about x"),
+        _radius("torso_ry", 0.18, "torso radius of gyration about y"),
+        _radius("torso_rz", 0.19, "torso radius of gyration about z"),
+        ParamSpec("hip_x", 0.2, "m", "HAA joint, forward of the torso centre of mass"),
+        ParamSpec("hip_y", 0.1, "m", "HAA joint, left of the torso centre of mass"),
+        ParamSpec("hip_offset", 0.08, "m", "HFE joint, sideways from the HAA joint"),
+        _mass("m_hip", 0.8, "hip link mass"),
+        ParamSpec("a_hip", 0.04, "m", "hip link centre of mass, along the abducted y axis from HAA"),
+        _radius("r_hip", 0.04, "hip link radius of gyration"),
+        ParamSpec("l_thigh", 0.22, "m", "thigh length, HFE to knee", low=0.0, open_low=True),
+        _mass("m_thigh", 1.5, "thigh mass"),
+        ParamSpec("a_thigh", 0.06, "m", "thigh centre of mass, along the thigh from HFE"),
+        _radius("r_thigh", 0.06, "thigh radius of gyration"),
+        ParamSpec("l_shank", 0.22, "m", "shank length, knee to foot point P", low=0.0, open_low=True),
+        _mass("m_shank", 0.3, "shank mass"),
+        ParamSpec("a_shank", 0.07, "m", "shank centre of mass, along the shank from the knee"),
+        _radius("r_shank", 0.05, "shank radius of gyration"),
+        _angle("haa", 0.0, "hip abduction angle"),
+        _angle("hfe", 40.0, "hip flexion: thigh pitched forward from straight down"),
+        _angle("kfe", -80.0, "knee angle: shank pitched forward relative to the thigh"),
+        ParamSpec("q_x", 0.0, "m", "torso point Q, x"),
+        ParamSpec("q_y", 0.0, "m", "torso point Q, y"),
+        ParamSpec("q_z", 0.0, "m", "torso point Q, z"),
+        ParamSpec("haa_rotor_inertia", 0.0, "kg m^2", "HAA rotor inertia (housed in the torso)", low=0.0),
+        ParamSpec("haa_gear", 1.0, "1", "HAA gear ratio n"),
+        ParamSpec("hfe_rotor_inertia", 0.0, "kg m^2", "HFE rotor inertia (housed in the hip link)", low=0.0),
+        ParamSpec("hfe_gear", 1.0, "1", "HFE gear ratio n"),
+        ParamSpec("kfe_rotor_inertia", 0.0, "kg m^2", "KFE rotor inertia (housed in the thigh)", low=0.0),
+        ParamSpec("kfe_gear", 1.0, "1", "KFE gear ratio n"),
+    ),
+    build=_quadruped_3d,
+    links=("torso", "hip", "thigh", "shank"),
+)
+
+TEMPLATES: dict[str, Template] = {t.name: t for t in (THREE_LINK, TWO_LINK, QUADRUPED_3D)}

@@ -15,7 +15,7 @@ import numpy as np
 
 from legopt.evaluate import sweep
 from legopt.figures import sigma_curves
-from legopt.problem import load
+from legopt.schema import load
 
 ANGLES = np.linspace(60.0, 120.0, 241)
 XLABEL = "interior ankle angle θ (ankle→P vs ankle→knee) [deg]"

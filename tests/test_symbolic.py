@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from legopt.evaluate import shock_function
-from legopt.problem import load
+from legopt.schema import load
 from legopt.shock import shock_matrix, sigma_max, sigma_max_squared, transmission
 from legopt.templates import THREE_LINK
 from legopt.testing import random_leg
@@ -24,15 +24,18 @@ def _random_paper_values(rng):
 
 
 def test_compiled_paper_leg_matches_numeric_path(rng):
-    f = shock_function(THREE_LINK)
+    problem = load("fig5")
+    f = shock_function(problem, THREE_LINK.names)
     for _ in range(20):
         values = _random_paper_values(rng)
         numeric = transmission(THREE_LINK.build(dict(zip(THREE_LINK.names, _si(values)))))
-        np.testing.assert_allclose(np.asarray(f(_si(values), [])), numeric, rtol=0, atol=1e-12)
+        x = [values[n] for n in THREE_LINK.names]        # user units: degrees for the angle
+        np.testing.assert_allclose(np.asarray(f(x)), numeric, rtol=0, atol=1e-12)
 
 
 def test_compiled_function_is_built_once():
-    assert shock_function(THREE_LINK) is shock_function(THREE_LINK)
+    problem = load("fig3")
+    assert shock_function(problem, ("r2",)) is shock_function(problem, ("r2",))
 
 
 def _symbolic_masses(leg, sym):

@@ -1,0 +1,328 @@
+"""Reading design problems: YAML text → a validated ``legopt.problem.Problem``.
+
+The schema is described in ``legopt.problem``.  Every error is a ``ProblemError`` whose one-line
+message names the file, the key and the value; nothing here evaluates anything.
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from importlib import resources
+from pathlib import Path
+from types import MappingProxyType
+
+import yaml
+
+from legopt.expr import Constraint, Expression, ExpressionError, parse_constraint, parse_expression
+from legopt.problem import BUILTINS, NO_VALUE, FreeParam, PartSpec, Problem, ProblemError, check_physical
+from legopt.templates import TEMPLATES, Template
+
+TOP_KEYS = ("description", "leg", "parameters", "derived", "constraints", "scenarios", "objective")
+FREE_KEYS = ("min", "max", "init", "unit")
+FIXED_KEYS = ("value", "unit")
+PART_KEYS = {"point": ("mass", "at"), "rod": ("mass", "at", "to"), "body": ("mass", "at", "radius_of_gyration")}
+OBJECTIVES = ("sigma_max",)
+
+
+# -- parsing -----------------------------------------------------------------------------------------
+
+def _number(x: object, source: str, key: str) -> float:
+    if isinstance(x, bool) or not isinstance(x, (int, float)):
+        raise ProblemError(source, key, x, "must be a number")
+    if not math.isfinite(float(x)):
+        raise ProblemError(source, key, x, "must be finite")
+    return float(x)
+
+
+def _expression(x: object, source: str, key: str) -> Expression:
+    if isinstance(x, (int, float)) and not isinstance(x, bool):
+        return parse_expression(repr(float(x)))
+    try:
+        return parse_expression(x if isinstance(x, str) else "")
+    except ExpressionError as err:
+        raise ProblemError(source, key, x, f"not an arithmetic expression: {err}") from None
+
+
+def _mapping(x: object, source: str, key: str, what: str) -> Mapping:
+    if x is None:
+        return {}
+    if not isinstance(x, Mapping):
+        raise ProblemError(source, key, x, f"must be a mapping ({what})")
+    return x
+
+
+def _keys(raw: Mapping, allowed, source: str, key: str, what: str) -> None:
+    for k in raw:
+        if k not in allowed:
+            raise ProblemError(source, f"{key}.{k}", raw[k], f"unknown key; {what} has {', '.join(allowed)}")
+
+
+class _Parser:
+    def __init__(self, data: Mapping, name: str, source: str) -> None:
+        self.data, self.name, self.source = data, name, source
+
+    def fail(self, key: str, value: object, why: str) -> ProblemError:
+        return ProblemError(self.source, key, value, why)
+
+    def template(self) -> Template:
+        leg = self.data.get("leg")
+        if not isinstance(leg, Mapping):
+            raise self.fail("leg", NO_VALUE if leg is None else leg, "must be a mapping such as {template: three-link}")
+        _keys(leg, ("template", "parts"), self.source, "leg", "leg")
+        tname = leg.get("template")
+        if tname not in TEMPLATES:
+            raise self.fail("leg.template", NO_VALUE if tname is None else tname,
+                            f"unknown template; known: {', '.join(TEMPLATES)}")
+        return TEMPLATES[tname]
+
+    def parameters(self, t: Template):
+        values, units, free, exprs = t.defaults(), {p.name: p.unit for p in t.params}, [], {}
+        params = _mapping(self.data.get("parameters"), self.source, "parameters", "name: value")
+        for raw_name, raw in params.items():
+            name, key = str(raw_name), f"parameters.{raw_name}"
+            if not name.isidentifier() or name in BUILTINS:
+                raise self.fail(key, raw, "is not a usable parameter name")
+            spec = t.spec(name) if name in t.names else None
+            if spec is None and not (isinstance(raw, Mapping) and "unit" in raw):
+                raise self.fail(key, raw, f"unknown parameter of template {t.name!r} (known: {', '.join(t.names)}); "
+                                          "declare one of your own with a unit, e.g. {value: 0.1, unit: kg}")
+            if isinstance(raw, str):
+                exprs[name] = _expression(raw, self.source, key)
+                units.setdefault(name, "")
+                values.pop(name, None)
+                continue
+            if not isinstance(raw, Mapping):
+                value = _number(raw, self.source, key)
+                if spec is not None:
+                    check_physical(spec, value, self.source, key)
+                values[name] = value
+                units.setdefault(name, "")
+                continue
+            is_free = any(k in raw for k in ("min", "max", "init"))
+            _keys(raw, FREE_KEYS if is_free else FIXED_KEYS, self.source, key,
+                  "a free parameter" if is_free else "a fixed parameter")
+            if "unit" in raw:
+                if not isinstance(raw["unit"], str):
+                    raise self.fail(f"{key}.unit", raw["unit"], "must be text such as kg, m or deg")
+                if spec is not None and raw["unit"] != spec.unit:
+                    raise self.fail(f"{key}.unit", raw["unit"], f"template parameter {name} is in {spec.unit!r}")
+                if spec is None and raw["unit"] == "deg":
+                    raise self.fail(f"{key}.unit", raw["unit"], "angles of your own are not converted; give them in radians with unit rad")
+                units[name] = raw["unit"]
+            else:
+                units.setdefault(name, "")
+            if not is_free:
+                if "value" not in raw:
+                    raise self.fail(f"{key}.value", NO_VALUE, "missing; a fixed parameter needs a value")
+                value = _number(raw["value"], self.source, f"{key}.value")
+                if spec is not None:
+                    check_physical(spec, value, self.source, f"{key}.value")
+                values[name] = value
+                continue
+            for k in ("min", "max"):
+                if k not in raw:
+                    raise self.fail(f"{key}.{k}", NO_VALUE, "missing; a free parameter needs min and max")
+            low, high = _number(raw["min"], self.source, f"{key}.min"), _number(raw["max"], self.source, f"{key}.max")
+            if low > high:
+                raise self.fail(f"{key}.min", low, f"is greater than max = {high!r}")
+            if spec is not None:
+                check_physical(spec, low, self.source, f"{key}.min")
+                check_physical(spec, high, self.source, f"{key}.max")
+            init = _number(raw.get("init", 0.5 * (low + high)), self.source, f"{key}.init")
+            if not low <= init <= high:
+                raise self.fail(f"{key}.init", init, f"is outside [min, max] = [{low!r}, {high!r}]")
+            values[name] = init
+            free.append(FreeParam(name, low, high, init))
+        return values, units, free, exprs
+
+    def derived(self, names: set[str]) -> dict[str, Expression]:
+        out = {}
+        for raw_name, raw in _mapping(self.data.get("derived"), self.source, "derived", "name: expression").items():
+            name, key = str(raw_name), f"derived.{raw_name}"
+            if not name.isidentifier() or name in names or name in BUILTINS:
+                raise self.fail(key, raw, "clashes with a parameter or a built-in name, or is not a name")
+            if not isinstance(raw, str):
+                raise self.fail(key, raw, "must be an expression in quotes, such as \"m1 + m2\"")
+            out[name] = _expression(raw, self.source, key)
+        return out
+
+    def parts(self, t: Template) -> list[PartSpec]:
+        leg = self.data["leg"]
+        out = []
+        for link, items in _mapping(leg.get("parts"), self.source, "leg.parts", "link: [parts]").items():
+            key = f"leg.parts.{link}"
+            if link not in t.links:
+                raise self.fail(key, NO_VALUE, f"unknown link of template {t.name!r}; known: {', '.join(t.links)}")
+            if not isinstance(items, list):
+                raise self.fail(key, items, "must be a list of parts")
+            for i, item in enumerate(items):
+                k = f"{key}[{i}]"
+                if not isinstance(item, Mapping) or len(item) != 1 or next(iter(item)) not in PART_KEYS:
+                    raise self.fail(k, item, f"must be one of {', '.join(PART_KEYS)} with its fields")
+                kind, fields = next(iter(item.items()))
+                fields = _mapping(fields, self.source, f"{k}.{kind}", "the part's fields")
+                _keys(fields, PART_KEYS[kind], self.source, f"{k}.{kind}", f"a {kind} part")
+                for f in PART_KEYS[kind]:
+                    if f not in fields:
+                        raise self.fail(f"{k}.{kind}.{f}", NO_VALUE, f"missing; a {kind} part needs {', '.join(PART_KEYS[kind])}")
+
+                def point(f):
+                    v = fields[f]
+                    if not isinstance(v, list) or not 2 <= len(v) <= 3:
+                        raise self.fail(f"{k}.{kind}.{f}", v, "must be [along, across] or [along, across, normal] in metres")
+                    return tuple(_expression(x, self.source, f"{k}.{kind}.{f}") for x in v)
+                out.append(PartSpec(
+                    link=link, kind=kind, mass=_expression(fields["mass"], self.source, f"{k}.{kind}.mass"),
+                    at=point("at"), to=point("to") if kind == "rod" else None,
+                    radius=_expression(fields["radius_of_gyration"], self.source, f"{k}.{kind}.radius_of_gyration")
+                    if kind == "body" else None))
+        return out
+
+    def constraints(self) -> list[Constraint]:
+        raw = self.data.get("constraints") or []
+        if not isinstance(raw, list):
+            raise self.fail("constraints", raw, "must be a list of comparisons such as \"m1 + m2 <= 6.6\"")
+        out = []
+        for i, text in enumerate(raw):
+            try:
+                out += parse_constraint(text if isinstance(text, str) else "")
+            except ExpressionError as err:
+                raise self.fail(f"constraints[{i}]", text, f"not a constraint: {err}") from None
+        return out
+
+    def scenarios(self, known: set[str], free: set[str], t: Template) -> list[dict[str, float]]:
+        raw = self.data.get("scenarios")
+        if raw is None:
+            return [{}]
+        if isinstance(raw, Mapping):
+            lengths = {k: len(v) for k, v in raw.items() if isinstance(v, list)}
+            for k, v in raw.items():
+                if not isinstance(v, list) or not v:
+                    raise self.fail(f"scenarios.{k}", v, "must be a non-empty list of values")
+            if len(set(lengths.values())) > 1:
+                raise self.fail("scenarios", lengths, "lists must all have the same length")
+            rows = [{k: v[i] for k, v in raw.items()} for i in range(next(iter(lengths.values()), 0))]
+        elif isinstance(raw, list) and raw and all(isinstance(r, Mapping) for r in raw):
+            rows = raw
+        else:
+            raise self.fail("scenarios", raw, "must be a mapping name: [values] or a list of mappings")
+        out = []
+        for i, row in enumerate(rows):
+            s = {}
+            for k, v in row.items():
+                key = f"scenarios.{k}[{i}]"
+                if k not in known:
+                    raise self.fail(key, v, "unknown parameter")
+                if k in free:
+                    raise self.fail(key, v, "is a free parameter; a scenario can only set fixed ones")
+                s[k] = _number(v, self.source, key)
+                if k in t.names:
+                    check_physical(t.spec(k), s[k], self.source, key)
+            out.append(s)
+        return out
+
+
+def _order(exprs: Mapping[str, Expression], known: set[str], source: str, section: Mapping[str, str]) -> list[tuple[str, Expression]]:
+    """Expressions in dependency order; unknown names and cycles are errors naming the key."""
+    for name, ex in exprs.items():
+        for n in sorted(ex.names):
+            if n in BUILTINS:
+                raise ProblemError(source, f"{section[name]}.{name}", ex.text,
+                                   f"{n} is known only once the leg is built; use it in constraints")
+            if n not in known and n not in exprs:
+                raise ProblemError(source, f"{section[name]}.{name}", ex.text, f"names unknown parameter {n!r}")
+    done: list[tuple[str, Expression]] = []
+    placed: set[str] = set()
+    pending = dict(exprs)
+    while pending:
+        ready = [n for n, ex in pending.items() if all(d in placed or d not in exprs for d in ex.names)]
+        if not ready:
+            n = sorted(pending)[0]
+            raise ProblemError(source, f"{section[n]}.{n}", pending[n].text, "is defined in terms of itself (a cycle)")
+        for n in ready:
+            done.append((n, pending.pop(n)))
+            placed.add(n)
+    return done
+
+
+def parse(data: object, *, name: str, source: str, text: str = "") -> Problem:
+    """Validate already-loaded YAML data into a Problem."""
+    if not isinstance(data, Mapping):
+        raise ProblemError(source, "(top level)", type(data).__name__, "must be a mapping of keys")
+    for k in data:
+        if k not in TOP_KEYS:
+            raise ProblemError(source, str(k), data[k], f"unknown key; known: {', '.join(TOP_KEYS)}")
+    description = data.get("description", "")
+    if not isinstance(description, str):
+        raise ProblemError(source, "description", description, "must be text")
+    objective = data.get("objective", "sigma_max")
+    if objective not in OBJECTIVES:
+        raise ProblemError(source, "objective", objective, f"unknown objective; known: {', '.join(OBJECTIVES)}")
+    p = _Parser(data, name, source)
+    t = p.template()
+    values, units, free, exprs = p.parameters(t)
+    derived = p.derived(set(units))
+    known = set(values) | set(exprs)
+    section = {n: "parameters" for n in exprs} | {n: "derived" for n in derived}
+    order = _order(exprs | derived, known, source, section)
+    constraints = p.constraints()
+    names = known | set(derived) | set(BUILTINS)
+    for c in constraints:
+        for n in sorted(c.names):
+            if n not in names:
+                raise ProblemError(source, "constraints", c.text, f"names unknown parameter {n!r}")
+    parts = p.parts(t)
+    for ps in parts:
+        for ex in (ps.mass, *ps.at, *(ps.to or ()), *((ps.radius,) if ps.radius else ())):
+            for n in sorted(ex.names):
+                if n not in known and n not in derived:
+                    raise ProblemError(source, f"leg.parts.{ps.link}", ex.text, f"names unknown parameter {n!r}")
+    scenarios = p.scenarios(set(values), {f.name for f in free}, t)
+    return Problem(name=name, source=source, description=description.strip(), template=t, values=values,
+                   units=units | {n: "" for n in derived}, free=tuple(free), expressions=tuple(order),
+                   derived=frozenset(derived), parts=tuple(parts), constraints=tuple(constraints),
+                   scenarios=tuple(MappingProxyType(s) for s in scenarios), text=text)
+
+
+# -- finding problems --------------------------------------------------------------------------------
+
+def _bundled_root():
+    """The folder of bundled problems: the installed ``legopt.problems`` package (the repository's
+    top-level ``problems/``, mapped there by pyproject), or that folder itself when legopt is imported
+    from a source checkout that was not installed."""
+    try:
+        return resources.files("legopt.problems")
+    except ModuleNotFoundError:
+        return Path(__file__).resolve().parent.parent / "problems"
+
+
+def bundled_names() -> list[str]:
+    """Names of the problems shipped with legopt."""
+    return sorted(p.name[:-5] for p in _bundled_root().iterdir() if p.name.endswith(".yaml"))
+
+
+def locate(ref: str) -> tuple[str, str, str]:
+    """NAME or FILE → (name, source label, text)."""
+    path = Path(ref)
+    if ref.endswith((".yaml", ".yml")) or path.is_file():
+        try:
+            return path.stem, str(path), path.read_text(encoding="utf-8")
+        except OSError as err:
+            raise ProblemError(str(path), "(file)", NO_VALUE, f"cannot be read: {err.strerror}") from None
+    res = _bundled_root() / f"{ref}.yaml"
+    if not res.is_file():
+        raise ProblemError(ref, "(problem)", NO_VALUE,
+                           f"no such file and no bundled problem of that name; bundled: {', '.join(bundled_names())}")
+    return ref, f"{ref}.yaml", res.read_text(encoding="utf-8")
+
+
+def load(ref: str) -> Problem:
+    """Load and validate a problem by bundled name or by path."""
+    name, source, text = locate(ref)
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "(file)"
+        raise ProblemError(source, where, NO_VALUE, f"YAML syntax error: {getattr(err, 'problem', err)}") from None
+    return parse(data, name=name, source=source, text=text)
