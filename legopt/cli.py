@@ -1,4 +1,8 @@
-"""The ``legopt`` command: list, evaluate, sweep.  Bad input → one line on stderr, exit status 2."""
+"""The ``legopt`` command: list, evaluate, sweep, solve.
+
+Exit status: 0 success (for solve: solved), 1 a solve that failed or was infeasible, 2 bad input
+(one line on stderr naming the file, the key and the value; nothing written).
+"""
 from __future__ import annotations
 
 import argparse
@@ -102,6 +106,55 @@ def cmd_sweep(args) -> int:
     return 0
 
 
+def _positive_int(text: str) -> int:
+    try:
+        k = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number, not {text!r}") from None
+    if k < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, not {k}")
+    return k
+
+
+def _print_solution(sol) -> None:
+    p, v, j = sol.problem, sol.verification, sol.as_json()
+    print(f"{p.name}: {sol.status.upper()} — IPOPT: {sol.best.ipopt_status}, {sol.best.iterations} iterations, "
+          f"{sol.best.seconds * 1000:.1f} ms; {j['starts']['converged']} of {len(sol.starts)} starts converged")
+    block = "in-plane 2×2 block of R" if j["planar"] else "3×3 R"
+    print(f"worst-case shock sigma_max = {sol.sigma_max:.6e} ({block}, verified on the joint-space route; "
+          f"solver bound sqrt(t) = {j['solver_bound']:.6e}, t − sigma_max² = {sol.bound_gap:.1e})")
+    if len(p.scenarios) > 1:
+        for s, sig in zip(p.scenarios, v.sigma):
+            print(f"  scenario {', '.join(f'{k} = {x:g} {p.unit(k)}'.rstrip() for k, x in s.items())}: sigma_max = {sig:.6e}")
+    print("free parameters:")
+    for f in p.free:
+        mark = "  (at a bound)" if f.name in v.at_bounds else ""
+        value = f"{sol.values[f.name]:.8g} {p.unit(f.name)}".rstrip()
+        print(f"  {f.name:<20} = {value:<18} in [{f.low:g}, {f.high:g}], start {f.init:g}{mark}")
+    for c in v.constraints:
+        state = "active" if c.active else ("ok" if c.satisfied else "VIOLATED")
+        print(f"  constraint {c.label}: {c.lhs:.8g} vs {c.rhs:.8g} ({state})")
+
+
+def cmd_solve(args) -> int:
+    from legopt.solution import solve
+    problem = _problem(args)
+    if not problem.free:
+        raise ProblemError(problem.source, "parameters", NO_VALUE,
+                           "no free parameters to optimise (give one {min, max}); use `legopt evaluate`")
+    sol = solve(problem, starts=args.starts, seed=args.seed)
+    if args.out:
+        from legopt.export import export
+        export(sol, Path(args.out), force=args.force)
+    if args.json:
+        print(json.dumps(sol.as_json()))
+    else:
+        _print_solution(sol)
+        if args.out:
+            print(f"wrote {args.out}/")
+    return 0 if sol.status == "solved" else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = _Parser(prog="legopt", description="Design robot legs that transmit the least landing shock.")
     sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -121,6 +174,13 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--over", required=True, metavar="KEY=START:STOP:COUNT")
     sw.add_argument("--out", default=".", metavar="DIR", help="output folder (default: .)")
     sw.set_defaults(run=cmd_sweep)
+    so = with_problem("solve", "find the design with the least worst-case shock (IPOPT)")
+    so.add_argument("--starts", type=_positive_int, default=1, metavar="K", help="seeded multi-start: K starting points")
+    so.add_argument("--seed", type=int, default=0, help="seed for the multi-start draws (default 0)")
+    so.add_argument("--out", metavar="DIR", help="write result.json and params.yaml there")
+    so.add_argument("--force", action="store_true", help="overwrite DIR even if it holds another problem's results")
+    so.add_argument("--json", action="store_true", help="print one JSON object")
+    so.set_defaults(run=cmd_solve)
     return ap
 
 
