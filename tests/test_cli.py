@@ -98,6 +98,24 @@ BAD_FILES = {
     "free_key": ("leg: {template: three-link}\nparameters: {b1: {low: 0.02, max: 0.1}}\n", "parameters.b1.low = 0.02: unknown key"),
     "angle": ("leg: {template: three-link}\nparameters: {ankle_angle: 200}\n", "parameters.ankle_angle = 200.0"),
     "not_a_mapping": ("- just\n- a list\n", "(top level) = 'list': must be a mapping"),
+    "constraint_unknown_name": ("leg: {template: three-link}\nparameters: {r2: {min: 0.1, max: 0.2}}\nconstraints: ['r2 + r9 <= 1']\n",
+                                "constraints = 'r2 + r9 <= 1': names unknown parameter 'r9'"),
+    "constraint_call": ("leg: {template: three-link}\nconstraints: [\"__import__('os').system('true') <= 1\"]\n",
+                        "not a constraint: '__import__('os').system('true')' is not allowed"),
+    "constraint_attribute": ("leg: {template: three-link}\nconstraints: ['r2.real <= 1']\n", "not a constraint: 'r2.real' is not allowed"),
+    "constraint_not_comparison": ("leg: {template: three-link}\nconstraints: ['r2 + 1']\n", "must be a comparison"),
+    "expression_lambda": ("leg: {template: three-link}\nparameters: {b2: 'lambda: 1'}\n", "parameters.b2 = 'lambda: 1': not an arithmetic expression"),
+    "expression_string": ("leg: {template: three-link}\nparameters: {b2: '\"a\" * 3'}\n", "'a' is not a number"),
+    "own_parameter_without_unit": ("leg: {template: three-link}\nparameters: {dead_mass: {min: 0, max: 1}}\n", "declare one of your own with a unit"),
+    "unit_mismatch": ("leg: {template: three-link}\nparameters: {ankle_angle: {min: 1, max: 2, unit: rad}}\n", "parameters.ankle_angle.unit = 'rad'"),
+    "scenario_free": ("leg: {template: three-link}\nparameters: {ankle_angle: {min: 80, max: 100}}\nscenarios: {ankle_angle: [80, 90]}\n",
+                      "scenarios.ankle_angle[0] = 80: is a free parameter"),
+    "scenario_lengths": ("leg: {template: three-link}\nscenarios: {ankle_angle: [80, 90], r2: [0.1]}\n", "lists must all have the same length"),
+    "cycle": ("leg: {template: three-link}\nparameters: {b1: 'b2 + 0.01', b2: 'b1 - 0.01'}\n", "is defined in terms of itself"),
+    "part_unknown_link": ("leg: {template: three-link, parts: {tail: [{point: {mass: 1, at: [0, 0]}}]}}\n", "leg.parts.tail: unknown link"),
+    "part_bad_point": ("leg: {template: three-link, parts: {foot: [{point: {mass: 1, at: [0]}}]}}\n", "leg.parts.foot[0].point.at = [0]"),
+    "objective": ("leg: {template: three-link}\nobjective: comfort\n", "objective = 'comfort': unknown objective"),
+    "min_gt_max_own": ("leg: {template: three-link}\nparameters: {x: {min: 2, max: 1, unit: m}}\n", "parameters.x.min = 2.0: is greater than max = 1.0"),
 }
 
 
@@ -114,3 +132,27 @@ def test_bad_problem_file_is_one_line_naming_file_key_value(tmp_path, case):
     assert len(line.splitlines()) == 1 and str(f) in line and fragment in line, line
     assert sorted(p.name for p in (tmp_path / "o").iterdir()) == ["keep.csv"]
     assert (tmp_path / "o" / "keep.csv").read_text() == "previous results\n"
+
+
+@pytest.mark.parametrize("args, fragment", [
+    (["solve", "ideal-leg", "--starts", "0"], "--starts: must be at least 1"),
+    (["solve", "ideal-leg", "--set", "r9=1"], "--set: r9 = '1': unknown parameter"),
+    (["solve", "fig3"], "no free parameters to optimise"),
+    (["solve", "knee-extension", "--set", "dead_mass=-1"], None),
+])
+def test_bad_solve_input_is_exit_2_and_writes_nothing(tmp_path, args, fragment):
+    r = legopt(*args, "--out", "o", cwd=tmp_path)
+    if fragment is None:     # a negative part mass reaches the leg: still one line, exit 2
+        assert r.returncode == 2 and "dead_mass" in r.stderr and "negative" in r.stderr, r.stderr
+    else:
+        assert r.returncode == 2 and fragment in r.stderr, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_bad_problem_file_on_solve_writes_nothing(tmp_path):
+    f = tmp_path / "bad.yaml"
+    f.write_text("leg: {template: three-link}\nparameters: {b1: {min: 0.1, max: 0.02}}\n")
+    r = legopt("solve", str(f), "--out", "o", cwd=tmp_path)
+    assert r.returncode == 2 and f"{f}: parameters.b1.min = 0.1: is greater than max = 0.02" in r.stderr
+    assert not (tmp_path / "o").exists()
