@@ -36,7 +36,19 @@ def _settings(pairs: Sequence[str], flag: str = "--set") -> dict[str, str]:
 
 
 def _problem(args):
-    return load(args.problem).with_settings(_settings(args.set))
+    problem = load(args.problem)
+    params = getattr(args, "params", None) or getattr(args, "init", None)
+    if params:
+        from legopt.export import read_params, stale
+        values = read_params(Path(params), problem)
+        if stale(Path(params), problem):
+            print(f"legopt: warning: {params}: {problem.source} has changed since this parameter set was exported",
+                  file=sys.stderr)
+        if getattr(args, "params", None):     # evaluate: every parameter at the exported value
+            problem = problem.with_settings({k: repr(v) for k, v in values.items()}, source=params)
+        else:                                 # solve: the free parameters start from it
+            problem = problem.with_values(values)
+    return problem.with_settings(_settings(args.set))
 
 
 def cmd_list(args) -> int:
@@ -142,6 +154,9 @@ def cmd_solve(args) -> int:
     if not problem.free:
         raise ProblemError(problem.source, "parameters", NO_VALUE,
                            "no free parameters to optimise (give one {min, max}); use `legopt evaluate`")
+    if args.out:
+        from legopt.export import check_destination
+        check_destination(Path(args.out), problem, force=args.force)   # refuse before the work, not after
     sol = solve(problem, starts=args.starts, seed=args.seed)
     if args.out:
         from legopt.export import export
@@ -168,6 +183,7 @@ def build_parser() -> argparse.ArgumentParser:
         return p
 
     ev = with_problem("evaluate", "print R and its largest singular value")
+    ev.add_argument("--params", metavar="FILE", help="evaluate an exported parameter set (params.yaml)")
     ev.add_argument("--json", action="store_true", help="print one JSON object")
     ev.set_defaults(run=cmd_evaluate)
     sw = with_problem("sweep", "σ_max against one parameter: a CSV and a PNG")
@@ -177,7 +193,8 @@ def build_parser() -> argparse.ArgumentParser:
     so = with_problem("solve", "find the design with the least worst-case shock (IPOPT)")
     so.add_argument("--starts", type=_positive_int, default=1, metavar="K", help="seeded multi-start: K starting points")
     so.add_argument("--seed", type=int, default=0, help="seed for the multi-start draws (default 0)")
-    so.add_argument("--out", metavar="DIR", help="write result.json and params.yaml there")
+    so.add_argument("--init", metavar="FILE", help="start the free parameters from an exported params.yaml")
+    so.add_argument("--out", metavar="DIR", help="write params.yaml, result.json, report.md, report.html and figures there")
     so.add_argument("--force", action="store_true", help="overwrite DIR even if it holds another problem's results")
     so.add_argument("--json", action="store_true", help="print one JSON object")
     so.set_defaults(run=cmd_solve)

@@ -35,3 +35,132 @@ def sigma_curves(path: Path, x: np.ndarray, curves: Sequence[tuple[str, np.ndarr
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
+
+
+def shock_vs_angle(path: Path, x: np.ndarray, baseline: np.ndarray, optimum: np.ndarray, *, xlabel: str,
+                   scenario_values: Sequence[float] = (), free_range: tuple[float, float] | None = None,
+                   optimum_at: float | None = None, title: str = "") -> None:
+    """The paper's Fig. 3 for one design study: worst-case σ_max against the landing angle for the
+    baseline and the optimum, the scenario range shaded and each scenario marked."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=120)
+    if len(scenario_values):
+        lo, hi = min(scenario_values), max(scenario_values)
+        if hi > lo:
+            ax.axvspan(lo, hi, color="tab:green", alpha=0.12, label="scenario range")
+        for v in scenario_values:
+            ax.axvline(v, color="tab:green", lw=0.8, ls=":")
+    if free_range is not None:
+        ax.axvspan(*free_range, color="tab:blue", alpha=0.07, label="design range")
+    ax.plot(x, baseline, color="0.45", ls="--", label="baseline (start)")
+    ax.plot(x, optimum, color="tab:red", label="optimum")
+    if optimum_at is not None:
+        ax.axvline(optimum_at, color="tab:red", lw=0.8, ls="-.", label=f"optimum angle {optimum_at:.2f}°")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("worst-case σ_max (velocity ratio)")
+    ax.set_ylim(bottom=0.0)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+    if title:
+        ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def _chain_points(leg) -> list[np.ndarray]:
+    """Joint centres from the torso outwards, then P."""
+    return [np.asarray(j.point, float).ravel() for j in leg.joints] + [np.asarray(leg.P, float).ravel()]
+
+
+def leg_drawing(path: Path, leg, *, baseline=None, title: str = "") -> None:
+    """A to-scale drawing of the leg at impact: segments, joints, centres of mass, P, Q and each link's
+    centre of percussion about its joint (where an impulse passes nothing through that joint).
+    A planar leg is drawn in its x–y plane; a 3-D leg as side (x–z) and front (y–z) views."""
+    from legopt.leg import FreeTorso, centre_of_percussion
+    plt = _pyplot()
+    views = [(0, 1, "x [m]", "y [m]")] if leg.planar else [(0, 2, "x [m] (side view)", "z [m]"), (1, 2, "y [m] (front view)", "z [m]")]
+    fig, axes = plt.subplots(1, len(views), figsize=(max(6.4, 5.2 * len(views)), 5.6), dpi=120, squeeze=False)
+    for ax, (i, j, xl, yl) in zip(axes[0], views):
+        if baseline is not None:
+            pts = np.array(_chain_points(baseline))
+            ax.plot(pts[:, i], pts[:, j], color="0.75", lw=5, solid_capstyle="round", zorder=1, label="baseline")
+        pts = np.array(_chain_points(leg))
+        ax.plot(pts[:, i], pts[:, j], color="tab:blue", lw=5, solid_capstyle="round", alpha=0.6, zorder=2, label="links")
+        if isinstance(leg.torso, FreeTorso):
+            c = np.asarray(leg.torso.body.com, float).ravel()
+            tip = pts[0] + 2 * (c - pts[0]) if np.linalg.norm(c - pts[0]) > 1e-9 else pts[0]
+            ax.plot([pts[0, i], tip[i]], [pts[0, j], tip[j]], color="tab:brown", lw=7, alpha=0.45, zorder=1, label="torso")
+            ax.plot(c[i], c[j], "s", color="tab:brown", ms=7, zorder=4)
+        ax.plot(pts[:-1, i], pts[:-1, j], "o", mfc="white", mec="k", ms=9, zorder=5, label="joints")
+        for k, (joint, body) in enumerate(zip(leg.joints, leg.bodies)):
+            c = np.asarray(body.com, float).ravel()
+            ax.plot(c[i], c[j], "o", color="k", ms=5, zorder=6, label="centres of mass" if k == 0 else None)
+            cop = centre_of_percussion(body, joint)
+            if cop is not None:
+                jp = np.asarray(joint.point, float).ravel()
+                ax.plot([jp[i], cop[i]], [jp[j], cop[j]], ls=":", color="tab:orange", lw=1.2, zorder=3)
+                ax.plot(cop[i], cop[j], "x", color="tab:orange", ms=10, mew=2, zorder=7,
+                        label="centre of percussion about its joint" if k == 0 else None)
+        P, Q = np.asarray(leg.P, float).ravel(), np.asarray(leg.Q, float).ravel()
+        ax.plot(P[i], P[j], "v", color="tab:red", ms=11, zorder=8, label="P (contact)")
+        ax.plot(Q[i], Q[j], "D", color="tab:green", ms=8, zorder=8, label="Q (torso point)")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.margins(0.12)
+        ax.set_xlabel(xl)
+        ax.set_ylabel(yl)
+        ax.grid(True, alpha=0.3)
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=8, frameon=False)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout(rect=(0, 0.14, 1, 1))
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def singular_value_bars(path: Path, labels: Sequence[str], baseline: Sequence[np.ndarray],
+                        optimum: Sequence[np.ndarray]) -> None:
+    """Every singular value of R per scenario, baseline against optimum (log scale)."""
+    plt = _pyplot()
+    k = len(baseline[0])
+    fig, ax = plt.subplots(figsize=(max(5.0, 1.6 * len(labels) + 2.5), 3.8), dpi=120)
+    width = 0.8 / (2 * k)
+    x = np.arange(len(labels))
+    floor = 1e-16
+    for s in range(k):
+        ax.bar(x - 0.4 + (2 * s + 0.5) * width, [max(b[s], floor) for b in baseline], width,
+               color="0.6", alpha=1.0 - 0.25 * s, label=f"baseline σ{s + 1}")
+        ax.bar(x - 0.4 + (2 * s + 1.5) * width, [max(o[s], floor) for o in optimum], width,
+               color="tab:red", alpha=1.0 - 0.25 * s, label=f"optimum σ{s + 1}")
+    ax.set_yscale("log")
+    ax.set_xticks(x)
+    ax.set_xticklabels(labels, fontsize=8)
+    ax.set_ylabel("singular value of R")
+    ax.grid(True, axis="y", alpha=0.3)
+    ax.legend(fontsize=7, ncol=1, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def solver_history(path: Path, history: dict) -> None:
+    """IPOPT's objective t and primal constraint violation per iteration."""
+    plt = _pyplot()
+    fig, (a, b) = plt.subplots(1, 2, figsize=(8.4, 3.4), dpi=120)
+    obj = np.asarray(history.get("obj", []), float)
+    inf = np.asarray(history.get("inf_pr", []), float)
+    it = np.arange(len(obj))
+    a.plot(it, np.abs(obj) + 1e-300, marker=".", color="tab:blue")
+    a.set_yscale("log")
+    a.set_xlabel("IPOPT iteration")
+    a.set_ylabel("|objective t| = bound on σ_max²")
+    b.plot(np.arange(len(inf)), np.maximum(inf, 1e-300), marker=".", color="tab:purple")
+    b.set_yscale("log")
+    b.set_xlabel("IPOPT iteration")
+    b.set_ylabel("constraint violation")
+    for ax in (a, b):
+        ax.grid(True, alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)

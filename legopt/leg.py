@@ -208,3 +208,20 @@ def compose(bodies: tuple[Body, ...] | list[Body]) -> Body:
         term = b.inertia + b.mass * (ops.scalar(d.T @ d) * np.eye(3) - d @ d.T)
         I = term if I is None else I + term
     return Body(m, c, I)
+
+
+def centre_of_percussion(body: Body, joint: Joint) -> np.ndarray | None:
+    """Where an impulse normal to the joint→CoM line makes ``body`` turn about ``joint``'s axis and
+    pass nothing through it (eq. 3): on the perpendicular from the axis through the centre of mass, at
+    d + r²/d from the axis, with d the axis–CoM distance and m r² the inertia about the parallel axis
+    through the CoM.  None when the CoM lies on the axis.  Numeric."""
+    u = np.asarray(joint.axis, float).reshape(3)
+    J = np.asarray(joint.point, float).reshape(3)
+    c = np.asarray(body.com, float).reshape(3)
+    foot = J + u * (u @ (c - J))
+    d = c - foot
+    dist = float(np.linalg.norm(d))
+    if dist < 1e-12:
+        return None
+    r2 = float(u @ np.asarray(body.inertia, float) @ u) / float(body.mass)
+    return foot + d / dist * (dist + r2 / dist)

@@ -1,7 +1,7 @@
 """Transcription of a design problem into one NLP, and its solution by IPOPT.
 
-    minimise t   over  z ∈ [0, 1]ⁿ (the free parameters, x = low + (high − low) z) and t
-    subject to  every principal minor of  t·1 − R_kᵀ R_k  is ≥ 0, for every scenario k,
+    minimise τ   over  z ∈ [0, 1]ⁿ (the free parameters, x = low + (high − low) z) and τ = t / t_s
+    subject to  every principal minor of  τ·1 − R_kᵀ R_k / t_s  is ≥ 0, for every scenario k,
                 the problem's constraints, and the physical limits of any template parameter
                 that an expression defines.
 
@@ -12,6 +12,10 @@ t* = max_k σ_max(R_k)²: the bound is exact.  The minors are polynomials in t a
 smooth functions.  A slack factorisation t·1 − RᵀR = L Lᵀ is equivalent on paper, but its Jacobian
 vanishes with L at the ideal leg's optimum R = 0; measured on `ideal-leg` from 5 starts it reached
 σ_max of 1e-7 to 1e-10, the minors 3e-12 to 5e-12, every start converging (see the closing note).
+The scale t_s (an NLP parameter, set per start to just above the start's worst λmax) makes every
+minor O(1) at the start: IPOPT pushes inequality slacks ≥ 1e-2 into the interior, which at a start
+near R = 0 (minors ~1e-8) made the start look infeasible to it and ended in a false
+'Infeasible_Problem_Detected' (measured: `ideal-leg` started from its own optimum).
 Built once per problem (``transcribe``) and reused for every start.
 """
 from __future__ import annotations
@@ -64,11 +68,10 @@ class Transcription:
     def values_of(self, z: np.ndarray) -> dict[str, float]:
         return {p.name: float(p.low + (p.high - p.low) * z[i]) for i, p in enumerate(self.problem.free)}
 
-    def initial_w(self, z: np.ndarray) -> np.ndarray:
-        """A start: z, then t strictly above the worst λmax (an interior point of the bound)."""
+    def t_scale(self, z: np.ndarray) -> float:
+        """t_s for a start: strictly above its worst λmax, so τ = 1 is an interior point of the bound."""
         Rs = [np.asarray(f(z)) for f in self.functions["R"]]
-        lam = max(float(np.linalg.eigvalsh(R.T @ R)[-1]) for R in Rs)
-        return np.concatenate([z, [1.2 * lam + 1e-4]])
+        return 1.2 * max(float(np.linalg.eigvalsh(R.T @ R)[-1]) for R in Rs) + 1e-4
 
 
 def principal_minors(S: ca.SX) -> list[ca.SX]:
@@ -93,10 +96,10 @@ def transcribe(problem: Problem, *, ipopt: dict | None = None) -> Transcription:
     legs = [problem.leg(problem.environment(x, k)) for k in range(len(problem.scenarios))]
     Rs = [shock.transmission(leg) for leg in legs]
     m = Rs[0].shape[0]
-    t = ca.SX.sym("t")
+    tau, ts = ca.SX.sym("tau"), ca.SX.sym("t_s")
     g, rows = [], []
     for k, R in enumerate(Rs):
-        minors = principal_minors(t * ca.SX.eye(m) - R.T @ R)
+        minors = principal_minors(tau * ca.SX.eye(m) - (R.T @ R) / ts)
         g += minors
         rows += [ConstraintRow(f"eigenvalue bound, scenario {k + 1}", 0.0, np.inf, "bound")] * len(minors)
     scen_names = set(problem.scenario_names())
@@ -117,16 +120,16 @@ def transcribe(problem: Problem, *, ipopt: dict | None = None) -> Transcription:
             hi = np.inf if spec.high is None else spec.high - (1e-9 if spec.open_high else 0.0)
             g.append(val)
             rows.append(ConstraintRow(f"{spec.name} ({spec.doc}) within its physical range", lo, hi, "physical"))
-    w = ca.vertcat(z, t)
+    w = ca.vertcat(z, tau)
     G = ca.vertcat(*g)
-    nlp = {"x": w, "f": t, "g": G}
+    nlp = {"x": w, "p": ts, "f": tau, "g": G}
     opts = {"ipopt": IPOPT_DEFAULTS | (ipopt or {}), "print_time": False, "record_time": True}
     solver = ca.nlpsol("legopt", "ipopt", nlp, opts)
-    lbw = np.concatenate([np.zeros(n), [-np.inf]])     # t ≥ λmax ≥ 0 follows from the minors
+    lbw = np.concatenate([np.zeros(n), [-np.inf]])     # τ ≥ λmax / t_s ≥ 0 follows from the minors
     ubw = np.concatenate([np.ones(n), [np.inf]])
     tr = Transcription(problem, solver, n, m, lbw, ubw, rows)
     tr.functions["R"] = [ca.Function(f"R{k}", [z], [R]) for k, R in enumerate(Rs)]
-    tr.functions["nlp"] = ca.Function("nlp", [w], [t, G], ["w"], ["f", "g"])
+    tr.functions["nlp"] = ca.Function("nlp", [w, ts], [tau, G], ["w", "t_s"], ["f", "g"])
     return tr
 
 
@@ -141,27 +144,30 @@ class Start:
     success: bool
     iterations: int
     seconds: float
-    t: float
-    history: dict
+    t: float             # the solver's bound on the worst σ_max², τ t_s
+    t_scale: float
+    history: dict        # per iteration: obj (t, unscaled), inf_pr, inf_du
 
     def values(self, tr: Transcription) -> dict[str, float]:
         return tr.values_of(np.clip(self.w[: tr.n_free], 0.0, 1.0))
 
 
 def run_start(tr: Transcription, z0: np.ndarray, index: int = 0) -> Start:
-    w0 = tr.initial_w(z0)
+    t_s = tr.t_scale(z0)
+    w0 = np.concatenate([z0, [1.0]])
     lbg = np.array([r.lbg for r in tr.rows])
     ubg = np.array([r.ubg for r in tr.rows])
     t0 = time.perf_counter()
-    sol = tr.solver(x0=w0, lbx=tr.lbw, ubx=tr.ubw, lbg=lbg, ubg=ubg)
+    sol = tr.solver(x0=w0, p=t_s, lbx=tr.lbw, ubx=tr.ubw, lbg=lbg, ubg=ubg)
     seconds = time.perf_counter() - t0
     st = tr.solver.stats()
     it = st.get("iterations", {})
     history = {k: list(map(float, it.get(k, []))) for k in ("obj", "inf_pr", "inf_du")}
+    history["obj"] = [t_s * v for v in history["obj"]]
     w = np.asarray(sol["x"]).ravel()
     return Start(index=index, z0=z0, w=w, ipopt_status=str(st.get("return_status", "unknown")),
                  success=bool(st.get("success", False)), iterations=int(st.get("iter_count", -1)),
-                 seconds=seconds, t=float(w[tr.n_free]), history=history)
+                 seconds=seconds, t=float(w[tr.n_free]) * t_s, t_scale=t_s, history=history)
 
 
 def start_points(tr: Transcription, starts: int, seed: int) -> list[np.ndarray]:

@@ -143,7 +143,8 @@ def solve(problem: Problem, *, starts: int = 1, seed: int = 0, ipopt: dict | Non
           transcription: Transcription | None = None) -> Solution:
     """Solve from ``starts`` seeded starting points (the problem's own first) and keep the best
     verified one.  Status 'solved' needs IPOPT's success, feasibility and a tight bound on the
-    independent route; 'infeasible' when every start that failed was declared infeasible."""
+    independent route; 'infeasible' when IPOPT declared every start infeasible and each returned
+    point does violate a constraint; otherwise 'failed'."""
     if starts < 1:
         raise ValueError(f"solve: starts must be at least 1, not {starts}")
     t0 = time.perf_counter()
@@ -157,5 +158,9 @@ def solve(problem: Problem, *, starts: int = 1, seed: int = 0, ipopt: dict | Non
         status = "solved"
     else:
         i = min(range(len(runs)), key=lambda i: (not checked[i][1].feasible, checked[i][1].sigma_max))
-        status = "infeasible" if all(r.ipopt_status == "Infeasible_Problem_Detected" for r in runs) else "failed"
+        # IPOPT's word alone is not enough: with no constraint violated at its point the claim is a
+        # solver failure (seen at degenerate starts), not a property of the problem
+        infeasible = all(r.ipopt_status == "Infeasible_Problem_Detected" and not c[1].feasible
+                         for r, c in zip(runs, checked))
+        status = "infeasible" if infeasible else "failed"
     return Solution(problem, status, runs[i], tuple(runs), ok, runs[i].values(tr), checked[i][1], build)

@@ -110,6 +110,7 @@ class Template:
     params: tuple[ParamSpec, ...]
     build: Build
     links: tuple[str, ...] = ()
+    angle: str = ""                 # the landing angle that reports sweep by default
 
     def spec(self, name: str) -> ParamSpec:
         for p in self.params:
@@ -211,6 +212,7 @@ THREE_LINK = Template(
     ),
     build=_three_link,
     links=("foot", "lower_leg", "upper_leg"),
+    angle="ankle_angle",
 )
 
 def _two_link(p: Mapping[str, Scalar], parts: Mapping[str, tuple[Part, ...]] = {}) -> Leg:
@@ -260,6 +262,7 @@ TWO_LINK = Template(
     ),
     build=_two_link,
     links=("shank", "thigh", "torso"),
+    angle="knee_angle",
 )
 
 
@@ -373,6 +376,7 @@ QUADRUPED_3D = Template(
     ),
     build=_quadruped_3d,
     links=("torso", "hip", "thigh", "shank"),
+    angle="kfe",
 )
 
 TEMPLATES: dict[str, Template] = {t.name: t for t in (THREE_LINK, TWO_LINK, QUADRUPED_3D)}

@@ -64,3 +64,16 @@ def test_a_leg_welded_to_the_torso_passes_the_foot_velocity_on_rigidly():
     tiny = FreeTorso(Body(1e-9, Q, 1e-12 * np.eye(3)))
     R_merged = shock_matrix(Leg(tiny, [Joint([0, 0, 1], Q.ravel() + [0, 0, 0])], [merged], P, Q))
     assert np.allclose(R_locked, R_merged, atol=1e-5)
+
+
+def test_centre_of_percussion_of_the_ideal_leg_lies_on_p_and_on_the_ankle():
+    """The paper's reading of Fig. 2: the foot's centre of percussion about the ankle is P, and the
+    lower leg's about the knee is the ankle."""
+    from legopt.leg import centre_of_percussion
+    leg = three_link()
+    knee, ankle = leg.joints
+    lower, foot = leg.bodies
+    np.testing.assert_allclose(centre_of_percussion(foot, ankle), leg.P.ravel(), atol=1e-12)
+    np.testing.assert_allclose(centre_of_percussion(lower, knee), ankle.point.ravel(), atol=1e-12)
+    off = three_link(r2=0.16)
+    assert np.linalg.norm(centre_of_percussion(off.bodies[0], off.joints[0]) - off.joints[1].point.ravel()) > 0.05

@@ -129,17 +129,19 @@ def test_nlp_gradients_and_hessians_against_finite_differences(name, rng):
     grad_f, jac_g, hess_l = S.get_function("nlp_grad_f"), S.get_function("nlp_jac_g"), S.get_function("nlp_hess_l")
     nlp = tr.functions["nlp"]
     for _ in range(3):
-        w = np.concatenate([rng.uniform(0.1, 0.9, tr.n_free), [rng.uniform(0.01, 0.1)]])
+        z = rng.uniform(0.1, 0.9, tr.n_free)
+        ts = tr.t_scale(z)
+        w = np.concatenate([z, [rng.uniform(0.5, 2.0)]])
         lam = rng.normal(size=len(tr.rows))
         # gradient of f and Jacobian of g
-        g_exact = np.asarray(grad_f(w, [])[1]).ravel()
-        np.testing.assert_allclose(g_exact, _fd_jacobian(lambda x: nlp(x)[0], w).ravel(), atol=1e-8)
-        J_exact = np.asarray(jac_g(w, [])[1].full())
-        J_fd = _fd_jacobian(lambda x: nlp(x)[1], w)
+        g_exact = np.asarray(grad_f(w, ts)[1]).ravel()
+        np.testing.assert_allclose(g_exact, _fd_jacobian(lambda x: nlp(x, ts)[0], w).ravel(), atol=1e-8)
+        J_exact = np.asarray(jac_g(w, ts)[1].full())
+        J_fd = _fd_jacobian(lambda x: nlp(x, ts)[1], w)
         np.testing.assert_allclose(J_exact, J_fd, rtol=1e-5, atol=1e-7 * max(1.0, np.abs(J_fd).max()))
         # Hessian of the Lagrangian σ f + λᵀ g, from finite differences of its exact gradient
-        grad_L = lambda x: np.asarray(grad_f(x, [])[1]).ravel() + np.asarray(jac_g(x, [])[1].full()).T @ lam
-        H_exact = np.asarray(hess_l(w, [], 1.0, lam).full())
+        grad_L = lambda x: np.asarray(grad_f(x, ts)[1]).ravel() + np.asarray(jac_g(x, ts)[1].full()).T @ lam
+        H_exact = np.asarray(hess_l(w, ts, 1.0, lam).full())
         H_exact = np.triu(H_exact) + np.triu(H_exact, 1).T if np.allclose(np.tril(H_exact, -1), 0) else H_exact
         H_fd = _fd_jacobian(grad_L, w)
         np.testing.assert_allclose(H_exact, H_fd, rtol=1e-5, atol=1e-6 * max(1.0, np.abs(H_fd).max()))
@@ -187,14 +189,16 @@ def test_a_solve_that_runs_out_of_iterations_is_failed_not_solved():
     assert sol.status == "failed" and sol.best.ipopt_status == "Maximum_Iterations_Exceeded"
 
 
-def test_a_bound_that_does_not_hold_on_the_independent_route_is_not_called_solved():
-    """With IPOPT's default relaxations (1e-8 on every limit, violations of 1e-4 accepted) the bound t
-    ends ~0.5 % below the true σ_max² on knee-extension although IPOPT reports success; legopt must
-    not call that solved."""
-    sol = solve(load("knee-extension"), ipopt={"bound_relax_factor": 1e-8, "constr_viol_tol": 1e-4})
+def test_a_bound_that_does_not_hold_on_the_independent_route_is_not_called_solved(monkeypatch):
+    """A start whose bound t is below the verified σ_max² (a solver claiming more than is true, as
+    IPOPT's default 1e-8 relaxation of every limit once allowed here) must not count as converged."""
+    import legopt.solution as S
+    from dataclasses import replace
+    real = S.run_start
+    monkeypatch.setattr(S, "run_start", lambda tr, z0, index=0: (lambda st: replace(st, t=0.9 * st.t))(real(tr, z0, index)))
+    sol = solve(load("knee-extension"))
     assert sol.best.ipopt_status == "Solve_Succeeded"
-    assert sol.status == "failed"
-    assert sol.bound_gap < 0
+    assert sol.bound_gap < 0 and sol.status == "failed"
 
 
 @pytest.mark.parametrize("name", ["geared-knee", "quadruped-3d"])
@@ -222,3 +226,22 @@ def test_geared_knee_optimum_gear_is_interior_and_beats_no_gear():
     ungeared = problem.with_settings({"knee_gear": "0", "r2": str(sol.values["r2"])})
     from legopt.evaluate import evaluate
     assert sol.sigma_max < evaluate(ungeared).sigma_max
+
+
+def test_solving_from_the_optimum_converges_and_is_not_called_infeasible():
+    """The degenerate start R ≈ 0 once gave a false 'Infeasible_Problem_Detected' (see optimize.py)."""
+    problem = load("ideal-leg")
+    first = solve(problem)
+    again = solve(problem.with_values(first.values))
+    assert again.status == "solved" and again.sigma_max <= 1e-8
+
+
+def test_ipopt_claiming_infeasible_with_nothing_violated_is_failed_not_infeasible(monkeypatch):
+    import legopt.solution as S
+    real = S.run_start
+
+    def lying(tr, z0, index=0):
+        from dataclasses import replace
+        return replace(real(tr, z0, index), ipopt_status="Infeasible_Problem_Detected", success=False)
+    monkeypatch.setattr(S, "run_start", lying)
+    assert solve(load("ideal-leg")).status == "failed"
