@@ -208,6 +208,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ProblemError, LegError) as err:
         print(f"legopt: error: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except BrokenPipeError:            # `legopt … | head`: the reader left; not an error of ours
+        sys.stderr.close()
+        return 0
 
 
 if __name__ == "__main__":

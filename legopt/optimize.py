@@ -31,8 +31,10 @@ from legopt.problem import Problem
 
 # IPOPT's defaults relax every constraint limit by 1e-8 and accept violations of 1e-4, which lets t sit
 # below λmax by ~1 % when the 2×2 minor is ~1e-6 (measured on knee-extension); the bound must hold.
+# A monotone barrier from μ = 1e-3 keeps IPOPT near its start: with the adaptive default it jumped
+# between the two local optima of geared-knee and converged from 21 of 29 ideal-leg starts (25 now).
 IPOPT_DEFAULTS = {"tol": 1e-12, "acceptable_tol": 1e-9, "max_iter": 500, "print_level": 0, "sb": "yes",
-                  "mu_strategy": "adaptive", "constr_viol_tol": 1e-14, "bound_relax_factor": 0.0}
+                  "mu_strategy": "monotone", "mu_init": 1e-3, "constr_viol_tol": 1e-14, "bound_relax_factor": 0.0}
 
 
 @dataclass(frozen=True)
