@@ -54,8 +54,8 @@ def _problem(args):
 def cmd_list(args) -> int:
     for name in bundled_names():
         p = load(name)
-        text = p.description if len(p.description) <= 90 else p.description[:87].rsplit(" ", 1)[0] + " …"
-        print(f"{name:<16} {p.template.name:<12} {text}")
+        text = p.description if len(p.description) <= 80 else p.description[:77].rsplit(" ", 1)[0] + " …"
+        print(f"{name:<16} {p.template.name:<18} {text}")
     return 0
 
 

@@ -88,16 +88,28 @@ def batch_R(problem: Problem, names: tuple[str, ...], X: np.ndarray, scenario: i
 
 def sweep(problem: Problem, key: str, values: np.ndarray) -> np.ndarray:
     """The worst-case σ_max over the problem's scenarios at each value of ``key`` (user units)."""
-    if key not in problem.parameter_names:
-        raise ProblemError("--over", key, NO_VALUE, f"unknown parameter; known: {', '.join(problem.parameter_names)}")
-    if key in problem.template.names:
-        spec = problem.template.spec(key)
-        for v in values:
-            why = spec.violation(float(v))
-            if why:
-                raise ProblemError("--over", key, float(v), f"{spec.doc} {why}")
-    X = np.asarray(values, float)[None, :]
-    worst = np.zeros(len(values))
+    return path_sweep(problem, (key,), np.asarray(values, float)[None, :])
+
+
+def path_sweep(problem: Problem, keys: tuple[str, ...], X: np.ndarray) -> np.ndarray:
+    """The worst-case σ_max over the scenarios at each column of X, the values of ``keys`` (user
+    units) along a path; one mapped call per scenario."""
+    for i, key in enumerate(keys):
+        if key not in problem.parameter_names:
+            raise ProblemError("--over", key, NO_VALUE, f"unknown parameter; known: {', '.join(problem.parameter_names)}")
+        if key in problem.template.names:
+            spec = problem.template.spec(key)
+            for v in X[i]:
+                why = spec.violation(float(v))
+                if why:
+                    raise ProblemError("--over", key, float(v), f"{spec.doc} {why}")
+    worst = np.zeros(X.shape[1])
+    numeric = any(k in problem.template.numeric for k in keys)     # e.g. URDF joint angles: Pinocchio's kinematics
     for k in range(len(problem.scenarios)):
-        worst = np.maximum(worst, np.linalg.svd(batch_R(problem, (key,), X, k), compute_uv=False)[:, 0])
+        if numeric:
+            Rs = np.array([shock.transmission(problem.leg(problem.environment(dict(zip(keys, X[:, i])), k)))
+                           for i in range(X.shape[1])], dtype=float)
+        else:
+            Rs = batch_R(problem, tuple(keys), X, k)
+        worst = np.maximum(worst, np.linalg.svd(Rs, compute_uv=False)[:, 0])
     return worst

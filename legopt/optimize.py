@@ -122,6 +122,14 @@ def transcribe(problem: Problem, *, ipopt: dict | None = None) -> Transcription:
             hi = np.inf if spec.high is None else spec.high - (1e-9 if spec.open_high else 0.0)
             g.append(val)
             rows.append(ConstraintRow(f"{spec.name} ({spec.doc}) within its physical range", lo, hi, "physical"))
+    if problem.parts and problem.template.extents:
+        env = problem.environment(x, 0)
+        lengths = problem.template.extents({q.name: env[q.name] * q.to_si for q in problem.template.params})
+        for ps in problem.parts:
+            if ps.link in lengths:
+                g.append(ps.at[0](env))
+                rows.append(ConstraintRow(f"part on {ps.link} within the link (0 to {lengths[ps.link]:.4g} m)",
+                                          0.0, lengths[ps.link], "physical"))
     w = ca.vertcat(z, tau)
     G = ca.vertcat(*g)
     nlp = {"x": w, "p": ts, "f": tau, "g": G}

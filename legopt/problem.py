@@ -134,10 +134,15 @@ class Problem:
                     raise LegError(f"{self.source}: parameter {spec.name} = {float(v):g}: {spec.doc} {why}")
             si[spec.name] = v * spec.to_si
         parts: dict[str, list[Part]] = {}
+        extents = self.template.extents(si) if self.template.extents and self.parts else {}
         for ps in self.parts:
             m = ps.mass(env)
             if not ops.is_casadi(m) and float(m) < 0:
                 raise LegError(f"{self.source}: part on {ps.link}: mass {ps.mass.text} = {float(m):g} kg is negative")
+            along = ps.at[0](env)
+            if ps.link in extents and not ops.is_casadi(along) and not 0.0 <= float(along) <= extents[ps.link]:
+                raise LegError(f"{self.source}: part on {ps.link}: position along it {ps.at[0].text} = {float(along):g} m "
+                               f"is outside the link (0 to {extents[ps.link]:.6g} m)")
             pad = lambda xs: tuple(x(env) for x in xs) + (0.0,) * (3 - len(xs))
             parts.setdefault(ps.link, []).append(Part(
                 kind=ps.kind, mass=m, at=pad(ps.at), to=None if ps.to is None else pad(ps.to),

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from legopt.evaluate import sweep
+from legopt.evaluate import path_sweep
 from legopt.solution import Solution, Verification, verify
 
 FIGURES = {"shock": "fig-shock-vs-angle.png", "leg": "fig-leg.png",
@@ -79,6 +79,22 @@ def sweep_range(problem, key: str, values: dict[str, float]) -> np.ndarray:
     return np.linspace(lo, hi, 161)
 
 
+def path(problem, key: str, xs: np.ndarray) -> tuple[tuple[str, ...], np.ndarray, list[str]]:
+    """The sweep's path: ``key`` over xs and, when the scenarios vary other parameters with it, those
+    interpolated (and extrapolated) linearly through the scenarios ordered by ``key``."""
+    rows = sorted((s for s in problem.scenarios if key in s), key=lambda s: s[key])
+    others = [n for n in problem.scenario_names() if n != key and all(n in s for s in rows)] if len(rows) > 1 else []
+    X = [xs]
+    for n in others:
+        kx, ky = np.array([s[key] for s in rows]), np.array([s[n] for s in rows])
+        y = np.interp(xs, kx, ky)
+        lo, hi = xs < kx[0], xs > kx[-1]
+        y[lo] = ky[0] + (xs[lo] - kx[0]) * (ky[1] - ky[0]) / (kx[1] - kx[0])
+        y[hi] = ky[-1] + (xs[hi] - kx[-1]) * (ky[-1] - ky[-2]) / (kx[-1] - kx[-2])
+        X.append(y)
+    return (key, *others), np.vstack(X), others
+
+
 def draw_figures(sol: Solution, base: Verification, folder: Path) -> dict[str, str]:
     """Write the report's figures into ``folder``; returns their captions by file name."""
     from legopt import figures
@@ -87,15 +103,18 @@ def draw_figures(sol: Solution, base: Verification, folder: Path) -> dict[str, s
     captions = {}
     key = sweep_key(p)
     xs = sweep_range(p, key, sol.values)
-    base_curve = sweep(p, key, xs)
-    opt_curve = sweep(p.with_values(sol.values), key, xs)
+    keys, X, along = path(p, key, xs)
+    base_curve = path_sweep(p, keys, X)
+    opt_curve = path_sweep(p.with_values(sol.values), keys, X)
     free = next(((f.low, f.high) for f in p.free if f.name == key), None)
     figures.shock_vs_angle(folder / FIGURES["shock"], xs, base_curve, opt_curve,
                            xlabel=f"{key} [{p.unit(key)}]", scenario_values=[s[key] for s in p.scenarios if key in s],
                            free_range=free, optimum_at=sol.values.get(key),
                            title=f"{p.name}: worst-case shock against {key}")
     captions[FIGURES["shock"]] = (f"Worst-case σ_max over the scenarios against {key}, baseline and optimum"
-                                  + (" (the scenario range shaded)" if p.scenario_names() else "") + ".")
+                                  + (" (the scenario range shaded)" if p.scenario_names() else "")
+                                  + (f"; {', '.join(along)} follow{'s' if len(along) == 1 else ''} the scenarios, "
+                                     "interpolated linearly between them" if along else "") + ".")
     worst = int(np.argmax(sol.verification.sigma))
     leg = p.leg(p.environment(sol.values, worst))
     baseline_leg = p.leg(p.environment(start, worst))

@@ -22,6 +22,7 @@ FREE_KEYS = ("min", "max", "init", "unit")
 FIXED_KEYS = ("value", "unit")
 PART_KEYS = {"point": ("mass", "at"), "rod": ("mass", "at", "to"), "body": ("mass", "at", "radius_of_gyration")}
 OBJECTIVES = ("sigma_max",)
+URDF_KEYS = ("urdf", "base", "foot", "stance", "Q", "configuration", "parts")
 
 
 # -- parsing -----------------------------------------------------------------------------------------
@@ -32,6 +33,16 @@ def _number(x: object, source: str, key: str) -> float:
     if not math.isfinite(float(x)):
         raise ProblemError(source, key, x, "must be finite")
     return float(x)
+
+
+def _constant(x: object, source: str, key: str) -> float:
+    """A number, or arithmetic on numbers and pi such as "0.8 * 180 / pi"."""
+    if isinstance(x, str):
+        ex = _expression(x, source, key)
+        if ex.names:
+            raise ProblemError(source, key, x, "must be a number or arithmetic on numbers and pi")
+        return _number(float(ex({})), source, key)
+    return _number(x, source, key)
 
 
 def _expression(x: object, source: str, key: str) -> Expression:
@@ -68,12 +79,49 @@ class _Parser:
         leg = self.data.get("leg")
         if not isinstance(leg, Mapping):
             raise self.fail("leg", NO_VALUE if leg is None else leg, "must be a mapping such as {template: three-link}")
+        if "urdf" in leg:
+            return self.urdf_template(leg)
         _keys(leg, ("template", "parts"), self.source, "leg", "leg")
         tname = leg.get("template")
         if tname not in TEMPLATES:
             raise self.fail("leg.template", NO_VALUE if tname is None else tname,
                             f"unknown template; known: {', '.join(TEMPLATES)}")
         return TEMPLATES[tname]
+
+    def urdf_template(self, leg: Mapping) -> Template:
+        """``leg: {urdf, base, foot, stance, Q, configuration}``: a real robot's leg (see legopt.urdf)."""
+        import fnmatch
+        from legopt.leg import LegError
+        from legopt.urdf import UrdfLeg, urdf_template
+        _keys(leg, URDF_KEYS, self.source, "leg", "a URDF leg")
+        for k in ("urdf", "base", "foot"):
+            if not isinstance(leg.get(k), str):
+                raise self.fail(f"leg.{k}", leg.get(k, NO_VALUE), "must be given, as text")
+        stance = leg.get("stance") or []
+        if not isinstance(stance, list) or not all(isinstance(f, str) for f in stance):
+            raise self.fail("leg.stance", stance, "must be a list of foot frame names")
+        Q = leg.get("Q", [0.0, 0.0, 0.0])
+        if not isinstance(Q, list) or len(Q) != 3:
+            raise self.fail("leg.Q", Q, "must be [x, y, z] in the base frame, metres")
+        Q = tuple(_number(v, self.source, "leg.Q") for v in Q)
+        config = _mapping(leg.get("configuration"), self.source, "leg.configuration", "joint (or pattern): angle in degrees")
+        try:
+            spec = UrdfLeg(leg["urdf"], leg["base"], leg["foot"], tuple(stance), Q)
+            probe = urdf_template(spec, relative_to=Path(self.source).parent)
+            joints = [p.name[2:] for p in probe.params if p.name.startswith("q_")]
+            angles: dict[str, float] = {}
+            for pattern, raw in config.items():
+                key = f"leg.configuration.{pattern}"
+                value = _constant(raw, self.source, key)
+                hits = fnmatch.filter(joints, str(pattern))
+                if not hits:
+                    raise self.fail(key, raw, f"matches no revolute joint; joints: {', '.join(joints)}")
+                for j in hits:
+                    angles[j] = math.radians(value)
+            return urdf_template(UrdfLeg(spec.urdf, spec.base, spec.foot, spec.stance, Q, tuple(angles.items())),
+                                 relative_to=Path(self.source).parent)
+        except LegError as err:
+            raise self.fail("leg", leg["urdf"], str(err)) from None
 
     def parameters(self, t: Template):
         values, units, free, exprs = t.defaults(), {p.name: p.unit for p in t.params}, [], {}
@@ -215,7 +263,7 @@ class _Parser:
                     raise self.fail(key, v, "unknown parameter")
                 if k in free:
                     raise self.fail(key, v, "is a free parameter; a scenario can only set fixed ones")
-                s[k] = _number(v, self.source, key)
+                s[k] = _constant(v, self.source, key)
                 if k in t.names:
                     check_physical(t.spec(k), s[k], self.source, key)
             out.append(s)

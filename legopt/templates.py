@@ -111,6 +111,9 @@ class Template:
     build: Build
     links: tuple[str, ...] = ()
     angle: str = ""                 # the landing angle that reports sweep by default
+    extents: Callable[[Mapping[str, Scalar]], Mapping[str, float]] | None = None   # link lengths, for parts
+    model: object = None            # the parsed source (a URDF robot), when there is one
+    numeric: frozenset[str] = frozenset()   # parameters that must be numbers (never CasADi symbols)
 
     def spec(self, name: str) -> ParamSpec:
         for p in self.params:

@@ -1,0 +1,313 @@
+"""Real robot legs from URDF, through Pinocchio (the optional extra ``legopt[urdf]``).
+
+A leg is the chain of revolute joints from the URDF's root link (the torso, a free-flyer) to a foot
+frame, at a configuration given joint by joint; the rest of the robot (the torso and the other limbs,
+with the named stance feet in point contact) is folded into the torso's articulated inertia by eq.
+(5).  Pinocchio parses the URDF (fixed joints merged into their parents) and gives the kinematics at
+each configuration, numerically; legopt then builds the leg's bodies in the world frame (the base
+frame at impact) so that design parameters — added parts, rotor inertias and gear ratios, mass
+scales — may be CasADi symbols.  ``pinocchio_shock_matrix`` is the independent joint-space route
+through Pinocchio's ``crba`` and frame Jacobians that the tests hold the recursion to.
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from legopt import ops
+from legopt.leg import Body, ConstrainedTorso, Joint, Leg, LegError, Rotor
+from legopt.templates import LinkFrame, ParamSpec, Part, Template, with_parts
+
+REVOLUTE = ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned",
+            "JointModelRUBX", "JointModelRUBY", "JointModelRUBZ", "JointModelRevoluteUnboundedUnaligned")
+
+
+def _pin():
+    try:
+        import pinocchio
+    except ImportError:
+        raise LegError("URDF legs need Pinocchio: pip install 'legopt[urdf]'") from None
+    return pinocchio
+
+
+def robot_data_root() -> Path | None:
+    """The robots folder of the installed ``example-robot-data`` package, found on its own paths."""
+    import importlib.metadata as md
+    try:
+        dist = md.distribution("example-robot-data")
+    except md.PackageNotFoundError:
+        return None
+    root = Path(dist.locate_file("cmeel.prefix/share/example-robot-data/robots"))
+    return root if root.is_dir() else None
+
+
+def find_urdf(ref: str, *, relative_to: Path | None = None) -> Path:
+    """A URDF by path (absolute, or relative to the problem file), or by file name inside
+    example-robot-data (e.g. ``solo12.urdf``)."""
+    for cand in ([Path(ref)] + ([relative_to / ref] if relative_to else [])):
+        if cand.is_file():
+            return cand
+    root = robot_data_root()
+    if root is not None:
+        hits = sorted(p for p in root.rglob(Path(ref).name) if p.is_file())
+        if ref.count("/"):
+            hits = [h for h in hits if str(h).endswith(ref)]
+        if hits:
+            return hits[0]
+    where = "example-robot-data is not installed (pip install 'legopt[urdf]')" if root is None else f"nor in {root}"
+    raise LegError(f"urdf {ref!r}: no such file, {where}")
+
+
+@dataclass(frozen=True)
+class UrdfLeg:
+    """What a problem says about a URDF leg."""
+
+    urdf: str
+    base: str
+    foot: str
+    stance: tuple[str, ...] = ()
+    Q: tuple[float, float, float] = (0.0, 0.0, 0.0)     # in the base frame [m]
+    configuration: tuple[tuple[str, float], ...] = ()    # joint name → angle [rad]
+
+
+class Robot:
+    """One parsed URDF with the leg's chain resolved and checked."""
+
+    def __init__(self, spec: UrdfLeg, path: Path) -> None:
+        pin = _pin()
+        self.pin, self.spec, self.path = pin, spec, path
+        try:
+            self.model = pin.buildModelFromUrdf(str(path), pin.JointModelFreeFlyer())
+        except (RuntimeError, ValueError) as err:
+            raise LegError(f"urdf {path}: Pinocchio could not parse it: {err}") from None
+        m = self.model
+        root = self._link_of(1)
+        if spec.base != root:
+            known = {f.name for f in m.frames}
+            what = "is not a link of it" if spec.base not in known else "is not its root link"
+            raise LegError(f"urdf {path.name}: base {spec.base!r} {what}; legopt takes the root link {root!r} as the torso")
+        self.chain = self._chain(spec.foot, "foot")
+        self.links = tuple(self._link_of(j) for j in self.chain)
+        for j in self.chain:
+            kind = m.joints[j].shortname()
+            if kind not in REVOLUTE:
+                raise LegError(f"urdf {path.name}: joint {m.names[j]!r} of the leg is {kind}; a leg's joints must be revolute (fixed ones are merged)")
+            if m.inertias[j].mass <= 0:
+                raise LegError(f"urdf {path.name}: link {self._link_of(j)!r} has no inertial element (mass 0 after merging fixed children)")
+        leg = set(self.chain)
+        for j in range(2, m.njoints):
+            if j not in leg and any(a in leg for a in m.supports[j]):
+                raise LegError(f"urdf {path.name}: joint {m.names[j]!r} branches off the leg; a leg must be a serial chain")
+        self.stance = tuple(self._stance(f) for f in spec.stance)
+        self.revolute = tuple(m.names[j] for j in range(2, m.njoints) if m.joints[j].shortname() in REVOLUTE)
+
+    def _link_of(self, j: int) -> str:
+        """The URDF link a Pinocchio joint moves: the first BODY frame after its JOINT frame."""
+        frames = self.model.frames
+        for k, f in enumerate(frames):
+            if f.parentJoint == j and f.type == self.pin.FrameType.BODY and frames[k - 1].type == self.pin.FrameType.JOINT:
+                return f.name
+        return self.model.names[j]
+
+    def _frame(self, name: str, what: str) -> int:
+        if not self.model.existFrame(name):
+            raise LegError(f"urdf {self.path.name}: {what} frame {name!r} does not exist")
+        return self.model.getFrameId(name)
+
+    def _chain(self, foot: str, what: str) -> tuple[int, ...]:
+        f = self._frame(foot, what)
+        j = self.model.frames[f].parentJoint
+        chain = [int(a) for a in self.model.supports[j] if a > 1]
+        if j <= 1 or not chain:
+            raise LegError(f"urdf {self.path.name}: {what} frame {foot!r} is not in the base link's subtree of joints "
+                           f"(it is fixed to {'the base' if j == 1 else 'the world'})")
+        return tuple(chain)
+
+    def _stance(self, foot: str) -> int:
+        chain = self._chain(foot, "stance foot")
+        if set(chain) & set(self.chain):
+            raise LegError(f"urdf {self.path.name}: stance foot {foot!r} is on the leg itself")
+        return self._frame(foot, "stance foot")
+
+    # -- kinematics at a configuration (numeric, cached) ------------------------------------------
+    def q(self, angles: Mapping[str, float]) -> np.ndarray:
+        pin, m = self.pin, self.model
+        q = pin.neutral(m)
+        for name, a in angles.items():
+            j = m.getJointId(name)
+            iq, nq = m.joints[j].idx_q, m.joints[j].nq
+            if nq == 1:
+                q[iq] = a
+            else:                                    # unbounded revolute: (cos, sin)
+                q[iq], q[iq + 1] = math.cos(a), math.sin(a)
+        return q
+
+    @lru_cache(maxsize=64)
+    def at(self, angles: tuple[tuple[str, float], ...]) -> "Kinematics":
+        return Kinematics(self, self.q(dict(angles)))
+
+
+class Kinematics:
+    """World-frame (= base frame) geometry of the leg and the rest-of-robot projection data."""
+
+    def __init__(self, robot: Robot, q: np.ndarray) -> None:
+        pin, m = robot.pin, robot.model
+        d = m.createData()
+        pin.forwardKinematics(m, d, q)
+        pin.updateFramePlacements(m, d)
+        pin.computeJointJacobians(m, d, q)
+        self.q = q
+        self.points, self.axes, self.R, self.inertias = [], [], [], []
+        for j in robot.chain:
+            M = d.oMi[j]
+            self.points.append(np.array(M.translation))
+            self.axes.append(np.array(M.rotation) @ np.array(d.joints[j].S).ravel()[3:6])
+            self.R.append(np.array(M.rotation))
+            I = m.inertias[j]
+            self.inertias.append((float(I.mass), np.array(M.act(I.lever)), np.array(M.rotation) @ np.array(I.inertia) @ np.array(M.rotation).T))
+        self.P = np.array(d.oMf[robot._frame(robot.spec.foot, "foot")].translation)
+        base = d.oMi[1]
+        self.Q = np.array(base.act(np.array(robot.spec.Q, float)))
+        # the rest of the robot: the model with the leg's inertias removed, leg coordinates dropped
+        rest_model = m.copy() if hasattr(m, "copy") else pin.Model(m)
+        for j in robot.chain:
+            rest_model.inertias[j] = pin.Inertia.Zero()
+        rd = rest_model.createData()
+        H = np.array(pin.crba(rest_model, rd, q))
+        H = np.triu(H) + np.triu(H, 1).T
+        leg_v = [m.joints[j].idx_v for j in robot.chain]
+        self.rest = [i for i in range(m.nv) if i not in leg_v]
+        self.H_rest = H[np.ix_(self.rest, self.rest)]
+        J = np.zeros((6, m.nv))
+        J[0:3, 3:6] = np.eye(3)          # ω: pinocchio's free-flyer velocity is [v; ω] in the base frame,
+        J[3:6, 0:3] = np.eye(3)          # which at the impact instant is the world frame
+        self.J_rest = J[:, self.rest]
+        K = [np.array(pin.getFrameJacobian(m, d, f, pin.LOCAL_WORLD_ALIGNED))[0:3] for f in robot.stance]
+        self.K_rest = np.vstack(K)[:, self.rest] if K else np.zeros((0, len(self.rest)))
+        self.extents = [float(np.linalg.norm(b - a)) for a, b in zip(self.points, self.points[1:] + [self.P])]
+
+    def link_frame(self, i: int) -> LinkFrame:
+        """Link i's frame for parts: origin at its joint, along → the next joint (or P), across the
+        joint axis made normal to it."""
+        a, b = self.points[i], (self.points[i + 1] if i + 1 < len(self.points) else self.P)
+        along = (b - a) / np.linalg.norm(b - a)
+        ax = self.axes[i] - along * (self.axes[i] @ along)
+        across = ax / np.linalg.norm(ax) if np.linalg.norm(ax) > 1e-9 else np.cross(along, [0.0, 0.0, 1.0])
+        return LinkFrame(a.reshape(3, 1), np.column_stack([along, across, np.cross(along, across)]))
+
+
+def _angle_specs(robot: Robot) -> list[ParamSpec]:
+    config = dict(robot.spec.configuration)
+    return [ParamSpec(f"q_{n}", math.degrees(config.get(n, 0.0)), "deg", f"joint {n} angle at impact", low=-360.0, high=360.0)
+            for n in robot.revolute]
+
+
+def urdf_template(spec: UrdfLeg, *, relative_to: Path | None = None) -> Template:
+    """A Template for one URDF leg: joint angles (numeric, per scenario), and per leg joint a rotor
+    (``<joint>_rotor_inertia``, ``<joint>_gear``) and per leg link a ``<link>_mass_scale``."""
+    for name, a in spec.configuration:
+        if not math.isfinite(a):
+            raise LegError(f"urdf: configuration.{name} = {a!r} is not finite")
+    robot = Robot(spec, find_urdf(spec.urdf, relative_to=relative_to))
+    m = robot.model
+    unknown = [n for n, _ in spec.configuration if n not in robot.revolute]
+    if unknown:
+        raise LegError(f"urdf {robot.path.name}: configuration names no revolute joint {unknown[0]!r}; known: {', '.join(robot.revolute)}")
+    params = _angle_specs(robot)
+    for j, link in zip(robot.chain, robot.links):
+        n = m.names[j]
+        params += [ParamSpec(f"{n}_rotor_inertia", 0.0, "kg m^2", f"{n} rotor inertia (housed in its parent)", low=0.0),
+                   ParamSpec(f"{n}_gear", 1.0, "", f"{n} gear ratio n")]
+    params += [ParamSpec(f"{link}_mass_scale", 1.0, "", f"scale of link {link}'s mass and inertia", low=0.0, open_low=True)
+               for link in robot.links]
+    names = tuple(p.name for p in params)
+
+    def build(p: Mapping, parts: Mapping[str, tuple[Part, ...]] = {}) -> Leg:
+        angles = []
+        for n in robot.revolute:
+            v = p[f"q_{n}"]
+            if ops.is_casadi(v):
+                raise LegError(f"urdf: joint angle q_{n} cannot be a design variable (Pinocchio evaluates the configuration); vary it by scenario")
+            angles.append((n, float(v)))
+        k = robot.at(tuple(angles))
+        joints, bodies = [], []
+        for i, (j, link) in enumerate(zip(robot.chain, robot.links)):
+            n = m.names[j]
+            mass, com, Ic = k.inertias[i]
+            s = p[f"{link}_mass_scale"]
+            body = Body(s * mass, com, s * Ic)
+            J = p[f"{n}_rotor_inertia"]
+            u = k.axes[i].reshape(3, 1)
+            rotor = None
+            if ops.is_casadi(J) or float(J) != 0.0:
+                rotor = Rotor(Body(0.0, k.points[i], J * (u @ u.T)), u, k.points[i], p[f"{n}_gear"])
+            joints.append(Joint(u, k.points[i], rotor, n))
+            bodies.append(with_parts(body, k.link_frame(i), parts.get(link)))
+        torso = ConstrainedTorso(k.H_rest, k.J_rest, k.K_rest)
+        return Leg(torso, tuple(joints), tuple(bodies), k.P, k.Q, planar=False)
+
+    def extents(p: Mapping) -> dict[str, float]:     # joint-to-joint lengths: the same at any configuration
+        return dict(zip(robot.links, robot.at(tuple((n, 0.0) for n in robot.revolute)).extents))
+
+    doc = (f"{robot.path.name}: leg {' → '.join(m.names[j] for j in robot.chain)} to foot {spec.foot!r}, torso "
+           f"{spec.base!r} free-flying" + (f", stance feet {', '.join(spec.stance)}" if spec.stance else ", no other foot in contact")
+           + ".  Links for parts (frame: origin the link's joint, along → the next joint or the foot): " + ", ".join(robot.links))
+    return Template(name=f"urdf {robot.path.name}", doc=doc, params=tuple(params), build=build,
+                    links=robot.links, angle=f"q_{m.names[robot.chain[-1]]}", extents=extents, model=robot,
+                    numeric=frozenset(f"q_{n}" for n in robot.revolute))
+
+
+def pinocchio_shock_matrix(robot: Robot, angles: Mapping[str, float], *, mass_scale: Mapping[str, float] | None = None,
+                           rotors: Mapping[str, tuple[float, float]] | None = None,
+                           point_masses: Mapping[str, list[tuple[float, np.ndarray]]] | None = None) -> np.ndarray:
+    """The independent route through Pinocchio: R = J_Q H⁻¹ J_Pᵀ (J_P H⁻¹ J_Pᵀ)⁻¹ on the whole robot,
+    H from ``crba`` (plus each rotor's own kinetic energy from Pinocchio's joint Jacobians), J_P, J_Q
+    from frame Jacobians, and the stance feet's constraints through the null space of their Jacobians.
+    Design changes are applied to a copy of the Pinocchio model: ``mass_scale`` by link, ``rotors``
+    by joint name (inertia, gear), ``point_masses`` by link (mass, position in the world frame)."""
+    pin, m0 = robot.pin, robot.model
+    m = m0.copy() if hasattr(m0, "copy") else pin.Model(m0)
+    q = robot.q(angles)
+    d = m.createData()
+    pin.forwardKinematics(m, d, q)
+    for j, link in zip(robot.chain, robot.links):
+        I = m.inertias[j]
+        s = (mass_scale or {}).get(link, 1.0)
+        I = pin.Inertia(s * I.mass, I.lever, s * I.inertia)
+        for mass, x in (point_masses or {}).get(link, []):
+            local = d.oMi[j].actInv(np.asarray(x, float))
+            I = I + pin.Inertia(mass, local, np.zeros((3, 3)))
+        m.inertias[j] = I
+    d = m.createData()
+    H = np.array(pin.crba(m, d, q))
+    H = np.triu(H) + np.triu(H, 1).T
+    pin.forwardKinematics(m, d, q)
+    pin.updateFramePlacements(m, d)
+    pin.computeJointJacobians(m, d, q)
+    for name, (Jr, n) in (rotors or {}).items():
+        j = m.getJointId(name)
+        parent = m.parents[j]
+        u = np.array(d.oMi[j].rotation) @ np.array(d.joints[j].S).ravel()[3:6]
+        Jw = np.array(pin.getJointJacobian(m, d, parent, pin.LOCAL_WORLD_ALIGNED))[3:6] if parent > 0 else np.zeros((3, m.nv))
+        row = u @ Jw
+        row[m.joints[j].idx_v] += n                # the rotor spins at u·ω_parent + n q̇ about its axis
+        H += Jr * np.outer(row, row)
+    JP = np.array(pin.getFrameJacobian(m, d, robot._frame(robot.spec.foot, "foot"), pin.LOCAL_WORLD_ALIGNED))[0:3]
+    Jb = np.array(pin.getJointJacobian(m, d, 1, pin.LOCAL_WORLD_ALIGNED))
+    Qw = np.array(d.oMi[1].act(np.array(robot.spec.Q, float)))
+    r = Qw - np.array(d.oMi[1].translation)
+    JQ = Jb[0:3] + np.cross(Jb[3:6].T, r).T       # v_Q = v_base + ω × (Q − base origin)
+    if robot.stance:
+        K = np.vstack([np.array(pin.getFrameJacobian(m, d, f, pin.LOCAL_WORLD_ALIGNED))[0:3] for f in robot.stance])
+        _, sv, Vt = np.linalg.svd(K)
+        G = Vt[int(np.sum(sv > 1e-10 * sv[0])):].T
+    else:
+        G = np.eye(m.nv)
+    Hg, JPg, JQg = G.T @ H @ G, JP @ G, JQ @ G
+    X = np.linalg.solve(Hg, JPg.T)
+    return JQg @ X @ np.linalg.inv(JPg @ X)
