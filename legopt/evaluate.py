@@ -69,19 +69,26 @@ def evaluate(problem: Problem, values: dict[str, float] | None = None) -> Evalua
 
 
 @lru_cache(maxsize=256)
-def shock_function(problem: Problem, names: tuple[str, ...], scenario: int = 0) -> ca.Function:
+def shock_function(problem: Problem, names: tuple[str, ...], scenario: int = 0, *, jit: bool = False) -> ca.Function:
     """R (the reported block) for one scenario as a ``casadi.Function`` of the parameters ``names``
-    (user units, in that order); every other parameter at the problem's value.  Built once."""
+    (user units, in that order); every other parameter at the problem's value.  Built once per
+    process.  ``jit`` compiles it to machine code with the system C compiler (≈0.2 s, once)."""
     x = ca.SX.sym("x", len(names))
     env = problem.environment({n: x[i] for i, n in enumerate(names)}, scenario)
-    return ca.Function("R", [x], [shock.transmission(problem.leg(env))], ["x"], ["R"])
+    opts = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O3"], "verbose": False}} if jit else {}
+    return ca.Function("R", [x], [shock.transmission(problem.leg(env))], ["x"], ["R"], opts)
 
 
-def batch_R(problem: Problem, names: tuple[str, ...], X: np.ndarray, scenario: int = 0) -> np.ndarray:
+@lru_cache(maxsize=256)
+def _mapped(f: ca.Function, N: int) -> ca.Function:
+    return f.map(N)
+
+
+def batch_R(problem: Problem, names: tuple[str, ...], X: np.ndarray, scenario: int = 0, *, jit: bool = False) -> np.ndarray:
     """R at each column of X (len(names) × N) through one mapped call: an (N, k, k) array."""
-    f = shock_function(problem, names, scenario)
+    f = shock_function(problem, names, scenario, jit=jit)
     N = X.shape[1]
-    Rs = np.asarray(f.map(N)(X))
+    Rs = np.asarray(_mapped(f, N)(X))
     k = Rs.shape[0]
     return Rs.reshape(k, N, k).transpose(1, 0, 2)     # casadi stacks the batch column-wise
 

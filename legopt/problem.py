@@ -134,7 +134,7 @@ class Problem:
                     raise LegError(f"{self.source}: parameter {spec.name} = {float(v):g}: {spec.doc} {why}")
             si[spec.name] = v * spec.to_si
         parts: dict[str, list[Part]] = {}
-        extents = self.template.extents(si) if self.template.extents and self.parts else {}
+        extents = self.template.extents
         for ps in self.parts:
             m = ps.mass(env)
             if not ops.is_casadi(m) and float(m) < 0:

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -111,7 +111,7 @@ class Template:
     build: Build
     links: tuple[str, ...] = ()
     angle: str = ""                 # the landing angle that reports sweep by default
-    extents: Callable[[Mapping[str, Scalar]], Mapping[str, float]] | None = None   # link lengths, for parts
+    extents: Mapping[str, float] = field(default_factory=dict)   # fixed link lengths: parts must lie within
     model: object = None            # the parsed source (a URDF robot), when there is one
     numeric: frozenset[str] = frozenset()   # parameters that must be numbers (never CasADi symbols)
 

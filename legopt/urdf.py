@@ -251,8 +251,7 @@ def urdf_template(spec: UrdfLeg, *, relative_to: Path | None = None) -> Template
         torso = ConstrainedTorso(k.H_rest, k.J_rest, k.K_rest)
         return Leg(torso, tuple(joints), tuple(bodies), k.P, k.Q, planar=False)
 
-    def extents(p: Mapping) -> dict[str, float]:     # joint-to-joint lengths: the same at any configuration
-        return dict(zip(robot.links, robot.at(tuple((n, 0.0) for n in robot.revolute)).extents))
+    extents = dict(zip(robot.links, robot.at(tuple((n, 0.0) for n in robot.revolute)).extents))  # any configuration
 
     doc = (f"{robot.path.name}: leg {' → '.join(m.names[j] for j in robot.chain)} to foot {spec.foot!r}, torso "
            f"{spec.base!r} free-flying" + (f", stance feet {', '.join(spec.stance)}" if spec.stance else ", no other foot in contact")

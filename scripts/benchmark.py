@@ -1,0 +1,264 @@
+"""legopt's speed and scale, measured side by side in one process.
+
+    python scripts/benchmark.py [--repeats 7] [--json benchmark.json] [--quick]
+
+Every comparison runs the same work by each method, after a warm-up, ``--repeats`` times; the
+tables give the median, the spread (min–max) and the ratio to legopt.  ``--quick`` shrinks every
+size, for a smoke run (the numbers then mean nothing).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from legopt import shock
+from legopt.evaluate import batch_R, shock_function
+from legopt.schema import load, parse
+from legopt.solution import solve
+from legopt.optimize import transcribe
+
+
+def timed(fn, repeats: int, warmup: int = 1) -> dict:
+    for _ in range(warmup):
+        fn()
+    ts = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t0)
+    return {"median": float(np.median(ts)), "min": float(np.min(ts)), "max": float(np.max(ts)), "n": repeats}
+
+
+def table(title: str, header: list[str], rows: list[list]) -> None:
+    print(f"\n## {title}\n")
+    w = [max(len(str(h)), *(len(str(r[i])) for r in rows)) for i, h in enumerate(header)]
+    print("  ".join(str(h).ljust(w[i]) for i, h in enumerate(header)))
+    print("  ".join("-" * w[i] for i in range(len(header))))
+    for r in rows:
+        print("  ".join(str(c).ljust(w[i]) for i, c in enumerate(r)))
+
+
+def us(t: dict, per: int) -> str:
+    return f"{t['median'] / per * 1e6:.3g} ({t['min'] / per * 1e6:.3g}–{t['max'] / per * 1e6:.3g})"
+
+
+# -- 1. R throughput ---------------------------------------------------------------------------------
+
+def throughput(N: int, repeats: int, out: dict) -> None:
+    rows = []
+    cases = [("fig3 (planar 3-link)", load("fig3"), "ankle_angle", (60.0, 120.0)),
+             ("quadruped-3d (3-D, 3 joints)", load("quadruped-3d").with_settings({"haa": "0"}), "kfe", (-120.0, -40.0))]
+    for label, problem, key, (lo, hi) in cases:
+        names = problem.template.names
+        base = np.array([problem.values[n] for n in names])
+        X = np.tile(base[:, None], (1, N))
+        X[names.index(key)] = np.linspace(lo, hi, N)
+        res = {}
+        for jit in (False, True):
+            t0 = time.perf_counter()
+            batch_R(problem, names, X[:, :2], jit=jit)            # build (and compile) once
+            build = time.perf_counter() - t0
+            res["compiled+jit" if jit else "compiled (map)"] = (timed(lambda: batch_R(problem, names, X, jit=jit), repeats), N, build)
+        T = problem.template
+        M = max(50, N // 100)
+
+        def numeric():
+            for i in range(M):
+                shock.transmission(T.build({n: X[j, i] * T.spec(n).to_si for j, n in enumerate(names)}))
+        res["numpy path, looped"] = (timed(numeric, repeats), M, 0.0)
+        ref = res["compiled+jit"][0]["median"] / N
+        for method, (t, per, build) in res.items():
+            rows.append([label, method, us(t, per), f"{(t['median'] / per) / ref:.3g}", f"{build:.3g}"])
+            out.setdefault("throughput", []).append({"case": label, "method": method, "per_eval_s": t["median"] / per,
+                                                     "min_s": t["min"] / per, "max_s": t["max"] / per, "build_s": build})
+    # Solo-12: designs (rotors, gears, a mass scale) at a fixed stance configuration, vs Pinocchio per call
+    try:
+        from legopt.urdf import pinocchio_shock_matrix
+        problem = load("solo12-stance")
+        names = ("FL_HFE_rotor_inertia", "FL_HFE_gear", "FL_KFE_rotor_inertia", "FL_KFE_gear", "FL_LOWER_LEG_mass_scale")
+        rng = np.random.default_rng(0)
+        X = np.vstack([rng.uniform(1e-6, 1e-5, N), rng.uniform(5, 12, N), rng.uniform(1e-6, 1e-5, N),
+                       rng.uniform(5, 12, N), rng.uniform(0.8, 1.5, N)])
+        res = {}
+        for jit in (False, True):
+            t0 = time.perf_counter()
+            batch_R(problem, names, X[:, :2], jit=jit)
+            res["compiled+jit" if jit else "compiled (map)"] = (timed(lambda: batch_R(problem, names, X, jit=jit), repeats), N, time.perf_counter() - t0)
+        robot = problem.template.model
+        env = problem.environment()
+        angles = {n: np.radians(env[f"q_{n}"]) for n in robot.revolute}
+        M = max(50, N // 50)
+
+        def pin_route():
+            for i in range(M):
+                pinocchio_shock_matrix(robot, angles, mass_scale={"FL_LOWER_LEG": X[4, i]},
+                                       rotors={"FL_HFE": (X[0, i], X[1, i]), "FL_KFE": (X[2, i], X[3, i])})
+        res["Pinocchio joint-space route, per call"] = (timed(pin_route, repeats), M, 0.0)
+        Rl = batch_R(problem, names, X[:, :5])
+        Rp = [pinocchio_shock_matrix(robot, angles, mass_scale={"FL_LOWER_LEG": X[4, i]},
+                                     rotors={"FL_HFE": (X[0, i], X[1, i]), "FL_KFE": (X[2, i], X[3, i])}) for i in range(5)]
+        out["solo12_agreement"] = float(np.abs(Rl - np.array(Rp)).max())
+        ref = res["compiled+jit"][0]["median"] / N
+        for method, (t, per, build) in res.items():
+            rows.append(["solo12-stance (URDF, 3 stance feet)", method, us(t, per), f"{(t['median'] / per) / ref:.3g}", f"{build:.3g}"])
+            out.setdefault("throughput", []).append({"case": "solo12-stance", "method": method, "per_eval_s": t["median"] / per,
+                                                     "min_s": t["min"] / per, "max_s": t["max"] / per, "build_s": build})
+    except ImportError:
+        rows.append(["solo12-stance", "(skipped: pip install 'legopt[urdf]')", "", "", ""])
+    table(f"R throughput, batches of {N} (µs per evaluation: median (min–max); ratio to compiled+jit)",
+          ["leg", "method", "µs / eval", "× slower", "build s"], rows)
+
+
+# -- 2. solves against scipy -------------------------------------------------------------------------
+
+def scipy_solve(problem, method: str):
+    """scipy minimising the same objective — the worst σ_max over the scenarios, from legopt's
+    numeric R — with finite-difference gradients, in the same scaled box and from the same start."""
+    from scipy.optimize import minimize
+    free = problem.free
+    lo, span = np.array([f.low for f in free]), np.array([f.high - f.low for f in free])
+    vals = lambda z: {f.name: float(v) for f, v in zip(free, lo + span * np.clip(z, 0, 1))}
+
+    def sigma(z):
+        v = vals(z)
+        return max(np.linalg.svd(np.asarray(shock.transmission(problem.leg(problem.environment(v, k))), float),
+                                 compute_uv=False)[0] for k in range(len(problem.scenarios)))
+
+    def g(z):       # constraint values, ≤ 0 when satisfied
+        env = problem.environment(vals(z), 0)
+        env |= problem.leg_quantities(problem.leg(env))
+        return np.array([c.g(env) for c in problem.constraints])
+
+    z0 = np.array([(f.init - f.low) / (f.high - f.low) for f in free])
+    bounds = [(0.0, 1.0)] * len(free)
+    if method == "SLSQP":
+        cons = [{"type": "ineq", "fun": lambda z: -g(z)}] if problem.constraints else []
+        r = minimize(sigma, z0, method="SLSQP", bounds=bounds, constraints=cons, options={"ftol": 1e-14, "maxiter": 500})
+    else:           # box-only method: the constraints as an exact penalty
+        pen = (lambda z: sigma(z) + 10.0 * np.maximum(g(z), 0).sum()) if problem.constraints else sigma
+        r = minimize(pen, z0, method="L-BFGS-B", bounds=bounds, options={"ftol": 1e-15, "gtol": 1e-12, "maxiter": 2000})
+    viol = float(np.maximum(g(r.x), 0).max()) if problem.constraints else 0.0
+    return sigma(r.x), viol, int(r.nfev)
+
+
+def solves(repeats: int, out: dict) -> None:
+    from legopt.solution import verify
+    rows = []
+    for name in ("ideal-leg", "knee-extension", "robust-landing"):
+        problem = load(name)
+        t0 = time.perf_counter()
+        tr = transcribe(problem)
+        build = time.perf_counter() - t0
+        res = {"legopt (IPOPT)": (timed(lambda: solve(problem, transcription=tr), repeats), solve(problem, transcription=tr))}
+        for m in ("SLSQP", "L-BFGS-B"):
+            res[f"scipy {m}"] = (timed(lambda: scipy_solve(problem, m), repeats), scipy_solve(problem, m))
+        ref = res["legopt (IPOPT)"][0]["median"]
+        for method, (t, r) in res.items():
+            if method.startswith("legopt"):
+                sig, note = r.sigma_max, f"{r.status}, {r.best.iterations} it, build {build * 1e3:.0f} ms"
+                viol = 0.0
+            else:
+                sig, viol, nfev = r
+                note = f"{nfev} evaluations" + (f", violation {viol:.1e}" if viol > 1e-9 else "")
+            rows.append([name, method, f"{t['median'] * 1e3:.3g} ({t['min'] * 1e3:.3g}–{t['max'] * 1e3:.3g})",
+                         f"{t['median'] / ref:.3g}", f"{sig:.6e}", note])
+            out.setdefault("solves", []).append({"problem": name, "method": method, "seconds": t["median"],
+                                                 "min_s": t["min"], "max_s": t["max"], "sigma_max": sig,
+                                                 "violation": viol, "build_s": build if method.startswith("legopt") else 0.0})
+    table("Solves: time (ms, median (min–max)), ratio to legopt, final worst-case σ_max",
+          ["problem", "method", "ms", "× legopt", "σ_max", "notes"], rows)
+
+
+# -- 3. scale in chain length ----------------------------------------------------------------------
+
+def chain_scale(sizes, repeats: int, out: dict) -> None:
+    from dataclasses import replace
+    from legopt.testing import random_leg
+    rows, prev = [], None
+    for n in sizes:
+        leg = random_leg(np.random.default_rng(n), n, torso="given", rotors=True)
+
+        def build():
+            m = ca.SX.sym("m", n)
+            sleg = replace(leg, bodies=tuple(replace(b, mass=m[i]) for i, b in enumerate(leg.bodies)))
+            return ca.Function("R", [m], [shock.shock_matrix(sleg)])
+        tb = timed(build, repeats)
+        f = build()
+        m0 = np.array([float(b.mass) for b in leg.bodies])
+        te = timed(lambda: [f(m0) for _ in range(100)], repeats)
+        row = {"n": n, "build_s": tb["median"], "instructions": int(f.n_instructions()), "eval_s": te["median"] / 100}
+        ratios = "" if prev is None else " / ".join(f"{row[k] / prev[k]:.2f}" for k in ("build_s", "instructions", "eval_s"))
+        rows.append([n, f"{tb['median'] * 1e3:.3g} ({tb['min'] * 1e3:.3g}–{tb['max'] * 1e3:.3g})", row["instructions"],
+                     f"{row['eval_s'] * 1e6:.3g}", ratios])
+        out.setdefault("chain_scale", []).append(row)
+        prev = row
+    table("Scale in chain length (random 3-D chains, rotors, masses symbolic)",
+          ["n bodies", "build ms", "instructions", "eval µs", "ratio to previous n (build / instr / eval)"], rows)
+
+
+# -- 4. scale in scenarios -------------------------------------------------------------------------
+
+def scenario_scale(counts, repeats: int, out: dict) -> None:
+    base = load("robust-landing")
+    import yaml
+    data = yaml.safe_load(base.text)
+    rows, prev = [], None
+    for K in counts:
+        data["scenarios"] = {"ankle_angle": [float(a) for a in np.linspace(80.0, 100.0, K)]}
+        problem = parse(data, name=f"robust-landing-K{K}", source=f"robust-landing (K = {K})", text=base.text)
+        t0 = time.perf_counter()
+        tr = transcribe(problem)
+        build = time.perf_counter() - t0
+        ts = timed(lambda: solve(problem, transcription=tr), max(1, repeats // 2))
+        sol = solve(problem, transcription=tr)
+        row = {"K": K, "build_s": build, "solve_s": ts["median"], "sigma_max": sol.sigma_max, "status": sol.status}
+        ratio = "" if prev is None else f"{row['solve_s'] / prev['solve_s']:.2f} for ×{K / prev['K']:.0f} scenarios"
+        rows.append([K, f"{build:.3g}", f"{ts['median']:.3g} ({ts['min']:.3g}–{ts['max']:.3g})", f"{sol.sigma_max:.6e}", sol.status, ratio])
+        out.setdefault("scenario_scale", []).append(row)
+        prev = row
+    table("Scale in scenarios (robust-landing with K ankle angles in [80°, 100°])",
+          ["K", "build s", "solve s", "σ_max", "status", "solve-time ratio"], rows)
+
+
+# -- 5. cold start ----------------------------------------------------------------------------------
+
+def cold_start(repeats: int, out: dict) -> None:
+    cmd = [sys.executable, "-m", "legopt", "evaluate", "fig3", "--json"]
+    t = timed(lambda: subprocess.run(cmd, check=True, capture_output=True), repeats)
+    out["cold_start"] = t
+    table("Cold start", ["command", "wall s, median (min–max)"],
+          [["legopt evaluate fig3 --json (a whole process)", f"{t['median']:.3f} ({t['min']:.3f}–{t['max']:.3f})"]])
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--json", default="benchmark.json", help="where to write the figures (default: benchmark.json)")
+    ap.add_argument("--quick", action="store_true", help="tiny sizes: a smoke run, not a measurement")
+    args = ap.parse_args()
+    reps = 2 if args.quick else args.repeats
+    out = {"machine": {"python": platform.python_version(), "platform": platform.platform(),
+                       "processor": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
+                       "casadi": ca.__version__, "numpy": np.__version__}}
+    print(f"legopt benchmark — {out['machine']['platform']}, {out['machine']['cpus']} CPUs, Python {out['machine']['python']}, "
+          f"CasADi {ca.__version__}; {reps} repeats after a warm-up")
+    throughput(200 if args.quick else 10_000, reps, out)
+    solves(reps, out)
+    chain_scale([2, 4] if args.quick else [2, 4, 8, 16, 32], reps, out)
+    scenario_scale([1, 3] if args.quick else [1, 10, 50, 200], reps, out)
+    cold_start(reps, out)
+    Path(args.json).write_text(json.dumps(out, indent=2) + "\n")
+    print(f"\nwrote {args.json}")
+
+
+if __name__ == "__main__":
+    main()

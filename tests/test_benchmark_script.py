@@ -1,0 +1,22 @@
+"""The benchmark script still runs end to end (a smoke run: its numbers are not asserted; speed is
+measured by running the script, not by timed tests)."""
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_benchmark_quick_run_writes_every_section(tmp_path):
+    out = tmp_path / "b.json"
+    r = subprocess.run([sys.executable, str(ROOT / "scripts" / "benchmark.py"), "--quick", "--json", str(out)],
+                       capture_output=True, text=True, cwd=tmp_path, timeout=600)
+    assert r.returncode == 0, r.stderr
+    data = json.loads(out.read_text())
+    assert {"machine", "throughput", "solves", "chain_scale", "scenario_scale", "cold_start"} <= set(data)
+    assert data["solo12_agreement"] < 1e-9                  # the compared routes compute the same R
+    for row in data["solves"]:
+        assert row["sigma_max"] >= 0 and row["seconds"] > 0
+    for section in ("R throughput", "Solves", "Scale in chain length", "Scale in scenarios", "Cold start"):
+        assert section in r.stdout
