@@ -163,25 +163,58 @@ def planar_triangle(L1: Scalar, L2: Scalar, theta: Scalar, what: str) -> tuple[A
     return middle, top
 
 
-def _three_link(p: Mapping[str, Scalar], parts: Mapping[str, tuple[Part, ...]] = {}) -> Leg:
+def planar_pair(p: Mapping[str, Scalar], parts: Mapping[str, tuple[Part, ...]], *, angle: str,
+                torso: Callable[[Array, LinkFrame], Body], joints: tuple[str, str], links: tuple[str, str, str]) -> Leg:
+    """The two planar templates' shared leg: segment 1 (a1, b1, m1, r1) standing on P = origin, segment 2
+    (a2, b2, m2, r2) on top of it, interior angle ``angle`` between them, the top joint straight above
+    P and Q; ``torso(top, frame)`` gives the torso body above the top joint.  ``joints`` names the top
+    and the middle joint (their rotors are ``<name>_rotor_inertia``/``<name>_gear``), ``links`` the
+    links for parts: segment 1, segment 2, torso."""
     L1, L2 = p["a1"] + p["b1"], p["a2"] + p["b2"]
-    A, K = planar_triangle(L1, L2, p["ankle_angle"], "three-link: a1+b1 and a2+b2")
+    mid, top = planar_triangle(L1, L2, p[angle], f"{links[0]} (a1+b1) and {links[1]} (a2+b2)")
     P = np.zeros((3, 1))
-    foot, shank = planar_frame(P, A), planar_frame(A, K)
-    thigh = planar_frame(K, K + np.array([[0.0], [1.0], [0.0]]))
-    upper = thin_rod(p["upper_mass"], K, p["upper_length"], np.array([0.0, 1.0, 0.0]))
-    lower_body = planar_body(p["m2"], shank.point([p["a2"], 0.0, 0.0]), p["r2"])
-    foot_body = planar_body(p["m1"], foot.point([p["a1"], 0.0, 0.0]), p["r1"])
+    f1, f2 = planar_frame(P, mid), planar_frame(mid, top)
+    f0 = planar_frame(top, top + np.array([[0.0], [1.0], [0.0]]))
+    seg1 = planar_body(p["m1"], f1.point([p["a1"], 0.0, 0.0]), p["r1"])
+    seg2 = planar_body(p["m2"], f2.point([p["a2"], 0.0, 0.0]), p["r2"])
+    j_top, j_mid = joints
     return Leg(
-        torso=FreeTorso(with_parts(upper, thigh, parts.get("upper_leg"))),
-        joints=(Joint(EZ, K, axial_rotor(p["knee_rotor_inertia"], p["knee_gear"], K), "knee"),
-                Joint(EZ, A, axial_rotor(p["ankle_rotor_inertia"], p["ankle_gear"], A), "ankle")),
-        bodies=(with_parts(lower_body, shank, parts.get("lower_leg")),
-                with_parts(foot_body, foot, parts.get("foot"))),
+        torso=FreeTorso(with_parts(torso(top, f0), f0, parts.get(links[2]))),
+        joints=(Joint(EZ, top, axial_rotor(p[f"{j_top}_rotor_inertia"], p[f"{j_top}_gear"], top), j_top),
+                Joint(EZ, mid, axial_rotor(p[f"{j_mid}_rotor_inertia"], p[f"{j_mid}_gear"], mid), j_mid)),
+        bodies=(with_parts(seg2, f2, parts.get(links[1])), with_parts(seg1, f1, parts.get(links[0]))),
         P=P,
-        Q=K,
+        Q=top,
         planar=True,
     )
+
+
+def _three_link(p: Mapping[str, Scalar], parts: Mapping[str, tuple[Part, ...]] = {}) -> Leg:
+    rod = lambda knee, frame: thin_rod(p["upper_mass"], knee, p["upper_length"], np.array([0.0, 1.0, 0.0]))
+    return planar_pair(p, parts, angle="ankle_angle", torso=rod, joints=("knee", "ankle"),
+                       links=("foot", "lower_leg", "upper_leg"))
+
+
+def pair_params(seg1: str, seg2: str, joint1: str, joint2: str, angle: str, angle_doc: str,
+                d: tuple[float, ...]) -> tuple[ParamSpec, ...]:
+    """a1, b1, m1, r1 (segment 1 from P), a2, b2, m2, r2 (segment 2) and the interior angle, with
+    defaults ``d`` = (a1, b1, m1, r1, a2, b2, m2, r2, angle)."""
+    return (
+        _length("a1", d[0], f"{seg1}: P to the {seg1}'s centre of mass"),
+        _length("b1", d[1], f"{seg1}: centre of mass to the {joint1}"),
+        ParamSpec("m1", d[2], "kg", f"{seg1} mass", low=0.0, open_low=True),
+        ParamSpec("r1", d[3], "m", f"{seg1} radius of gyration about its centre of mass", low=0.0, open_low=True),
+        _length("a2", d[4], f"{seg2}: {joint1} to the {seg2}'s centre of mass"),
+        _length("b2", d[5], f"{seg2}: centre of mass to the {joint2}"),
+        ParamSpec("m2", d[6], "kg", f"{seg2} mass", low=0.0, open_low=True),
+        ParamSpec("r2", d[7], "m", f"{seg2} radius of gyration about its centre of mass", low=0.0, open_low=True),
+        ParamSpec(angle, d[8], "deg", angle_doc, low=0.0, high=180.0, open_low=True, open_high=True),
+    )
+
+
+def rotor_params(joint: str, housing: str) -> tuple[ParamSpec, ParamSpec]:
+    return (ParamSpec(f"{joint}_rotor_inertia", 0.0, "kg m^2", f"{joint} motor rotor inertia (housed in the {housing})", low=0.0),
+            ParamSpec(f"{joint}_gear", 1.0, "", f"{joint} gear ratio n (rotor turns / joint turn)"))
 
 
 def _length(name: str, default: float, doc: str) -> ParamSpec:
@@ -196,45 +229,23 @@ THREE_LINK = Template(
          "along → ankle), lower_leg (origin ankle, along → knee), upper_leg (origin knee, along straight up); "
          "across is along rotated +90° about z."),
     params=(
-        _length("a1", 0.20, "foot: P to the foot's centre of mass"),
-        _length("b1", 0.05, "foot: centre of mass to the ankle"),
-        ParamSpec("m1", 2.0, "kg", "foot mass", low=0.0, open_low=True),
-        ParamSpec("r1", 0.10, "m", "foot radius of gyration about its centre of mass", low=0.0, open_low=True),
-        _length("a2", 0.25, "lower leg: ankle to its centre of mass"),
-        _length("b2", 0.16, "lower leg: centre of mass to the knee"),
-        ParamSpec("m2", 4.0, "kg", "lower-leg mass", low=0.0, open_low=True),
-        ParamSpec("r2", 0.20, "m", "lower-leg radius of gyration about its centre of mass", low=0.0, open_low=True),
-        ParamSpec("ankle_angle", 90.0, "deg", "interior angle at the ankle between ankle→P and ankle→knee",
-                  low=0.0, high=180.0, open_low=True, open_high=True),
+        *pair_params("foot", "lower leg", "ankle", "knee", "ankle_angle",
+                     "interior angle at the ankle between ankle→P and ankle→knee",
+                     (0.20, 0.05, 2.0, 0.10, 0.25, 0.16, 4.0, 0.20, 90.0)),
         ParamSpec("upper_length", 0.4, "m", "upper-leg rod length", low=0.0, open_low=True),
         ParamSpec("upper_mass", 5.0, "kg", "upper-leg rod mass", low=0.0, open_low=True),
-        ParamSpec("ankle_rotor_inertia", 0.0, "kg m^2", "ankle motor rotor inertia (housed in the lower leg)", low=0.0),
-        ParamSpec("ankle_gear", 1.0, "", "ankle gear ratio n (rotor turns / joint turn)"),
-        ParamSpec("knee_rotor_inertia", 0.0, "kg m^2", "knee motor rotor inertia (housed in the upper leg)", low=0.0),
-        ParamSpec("knee_gear", 1.0, "", "knee gear ratio n (rotor turns / joint turn)"),
+        *rotor_params("ankle", "lower leg"),
+        *rotor_params("knee", "upper leg"),
     ),
     build=_three_link,
     links=("foot", "lower_leg", "upper_leg"),
     angle="ankle_angle",
 )
 
+
 def _two_link(p: Mapping[str, Scalar], parts: Mapping[str, tuple[Part, ...]] = {}) -> Leg:
-    L1, L2 = p["a1"] + p["b1"], p["a2"] + p["b2"]
-    K, H = planar_triangle(L1, L2, p["knee_angle"], "two-link: a1+b1 and a2+b2")
-    P = np.zeros((3, 1))
-    shank, thigh = planar_frame(P, K), planar_frame(K, H)
-    torso_frame = planar_frame(H, H + np.array([[0.0], [1.0], [0.0]]))
-    torso = planar_body(p["torso_mass"], torso_frame.point([p["torso_com_height"], 0.0, 0.0]), p["torso_r"])
-    return Leg(
-        torso=FreeTorso(with_parts(torso, torso_frame, parts.get("torso"))),
-        joints=(Joint(EZ, H, axial_rotor(p["hip_rotor_inertia"], p["hip_gear"], H), "hip"),
-                Joint(EZ, K, axial_rotor(p["knee_rotor_inertia"], p["knee_gear"], K), "knee")),
-        bodies=(with_parts(planar_body(p["m2"], thigh.point([p["a2"], 0.0, 0.0]), p["r2"]), thigh, parts.get("thigh")),
-                with_parts(planar_body(p["m1"], shank.point([p["a1"], 0.0, 0.0]), p["r1"]), shank, parts.get("shank"))),
-        P=P,
-        Q=H,
-        planar=True,
-    )
+    body = lambda hip, frame: planar_body(p["torso_mass"], frame.point([p["torso_com_height"], 0.0, 0.0]), p["torso_r"])
+    return planar_pair(p, parts, angle="knee_angle", torso=body, joints=("hip", "knee"), links=("shank", "thigh", "torso"))
 
 
 TWO_LINK = Template(
@@ -245,23 +256,14 @@ TWO_LINK = Template(
          "shank as 'foot' and the thigh as 'lower leg' (a_i b_i = r_i², knee at 90°).  Links for parts: shank "
          "(origin P, along → knee), thigh (origin knee, along → hip), torso (origin hip, along straight up)."),
     params=(
-        _length("a1", 0.14, "shank: P to the shank's centre of mass"),
-        _length("b1", 0.06, "shank: centre of mass to the knee"),
-        ParamSpec("m1", 0.3, "kg", "shank mass", low=0.0, open_low=True),
-        ParamSpec("r1", 0.07, "m", "shank radius of gyration about its centre of mass", low=0.0, open_low=True),
-        _length("a2", 0.08, "thigh: knee to the thigh's centre of mass"),
-        _length("b2", 0.12, "thigh: centre of mass to the hip"),
-        ParamSpec("m2", 1.2, "kg", "thigh mass", low=0.0, open_low=True),
-        ParamSpec("r2", 0.07, "m", "thigh radius of gyration about its centre of mass", low=0.0, open_low=True),
-        ParamSpec("knee_angle", 90.0, "deg", "interior angle at the knee between knee→P and knee→hip",
-                  low=0.0, high=180.0, open_low=True, open_high=True),
+        *pair_params("shank", "thigh", "knee", "hip", "knee_angle",
+                     "interior angle at the knee between knee→P and knee→hip",
+                     (0.14, 0.06, 0.3, 0.07, 0.08, 0.12, 1.2, 0.07, 90.0)),
         ParamSpec("torso_mass", 12.0, "kg", "torso mass (the rest of the robot, lumped)", low=0.0, open_low=True),
         ParamSpec("torso_r", 0.2, "m", "torso radius of gyration about its centre of mass", low=0.0, open_low=True),
         ParamSpec("torso_com_height", 0.0, "m", "torso centre of mass above the hip"),
-        ParamSpec("hip_rotor_inertia", 0.0, "kg m^2", "hip motor rotor inertia (housed in the torso)", low=0.0),
-        ParamSpec("hip_gear", 1.0, "", "hip gear ratio n"),
-        ParamSpec("knee_rotor_inertia", 0.0, "kg m^2", "knee motor rotor inertia (housed in the thigh)", low=0.0),
-        ParamSpec("knee_gear", 1.0, "", "knee gear ratio n"),
+        *rotor_params("hip", "torso"),
+        *rotor_params("knee", "thigh"),
     ),
     build=_two_link,
     links=("shank", "thigh", "torso"),
