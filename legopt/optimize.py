@@ -11,7 +11,7 @@ feasible t for a design are exactly t ≥ λmax(R_kᵀR_k) = σ_max(R_k)², and 
 t* = max_k σ_max(R_k)²: the bound is exact.  The minors are polynomials in t and R, so IPOPT sees
 smooth functions.  A slack factorisation t·1 − RᵀR = L Lᵀ is equivalent on paper, but its Jacobian
 vanishes with L at the ideal leg's optimum R = 0; measured on `ideal-leg` from 5 starts it reached
-σ_max of 1e-7 to 1e-10, the minors 3e-12 to 5e-12, every start converging (see the closing note).
+σ_max of 1e-7 to 1e-10, the minors 3e-12 to 5e-12, every start converging.
 The scale t_s (an NLP parameter, set per start to just above the start's worst λmax) makes every
 minor O(1) at the start: IPOPT pushes inequality slacks ≥ 1e-2 into the interior, which at a start
 near R = 0 (minors ~1e-8) made the start look infeasible to it and ended in a false
@@ -39,7 +39,7 @@ IPOPT_DEFAULTS = {"tol": 1e-12, "acceptable_tol": 1e-9, "max_iter": 500, "print_
 
 @dataclass(frozen=True)
 class ConstraintRow:
-    """One row block of g: its label, its lower and upper limits, and the scenario it belongs to."""
+    """One row of g: its label for reports, its lower and upper limits, and its kind."""
 
     label: str
     lbg: float
