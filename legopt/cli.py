@@ -53,7 +53,11 @@ def _problem(args):
 
 def cmd_list(args) -> int:
     for name in bundled_names():
-        p = load(name)
+        try:
+            p = load(name)
+        except ProblemError as err:          # e.g. a URDF problem without the urdf extra installed
+            print(f"{name:<16} {'(unavailable)':<18} {err.why}")
+            continue
         text = p.description if len(p.description) <= 80 else p.description[:77].rsplit(" ", 1)[0] + " …"
         print(f"{name:<16} {p.template.name:<18} {text}")
     return 0

@@ -13,8 +13,17 @@ from pathlib import Path
 
 from legopt.evaluate import evaluate
 from legopt.export import export
+from legopt.problem import ProblemError
 from legopt.schema import bundled_names, load
 from legopt.solution import solve
+
+
+def loadable(name: str):
+    try:
+        return load(name)
+    except ProblemError as err:              # e.g. a URDF problem without the urdf extra installed
+        print(f"skipping {name}: {err.why}", flush=True)
+        return None
 
 
 def main() -> int:
@@ -22,10 +31,11 @@ def main() -> int:
     ap.add_argument("--out", default="reports", help="folder for the reports (default: reports, ignored by git)")
     ap.add_argument("--starts", type=int, default=4, help="multi-start count per problem (default 4)")
     args = ap.parse_args()
-    names = [n for n in bundled_names() if load(n).free]
+    problems = {n: p for n in bundled_names() if (p := loadable(n)) is not None and p.free}
+    names = list(problems)
     rows = []
     for i, name in enumerate(names, 1):
-        problem = load(name)
+        problem = problems[name]
         t0 = time.perf_counter()
         sol = solve(problem, starts=args.starts)
         export(sol, Path(args.out) / name, force=True)

@@ -156,3 +156,14 @@ def test_bad_problem_file_on_solve_writes_nothing(tmp_path):
     r = legopt("solve", str(f), "--out", "o", cwd=tmp_path)
     assert r.returncode == 2 and f"{f}: parameters.b1.min = 0.1: is greater than max = 0.02" in r.stderr
     assert not (tmp_path / "o").exists()
+
+
+def test_list_without_the_urdf_extra_names_what_is_missing(monkeypatch, capsys):
+    import legopt.urdf
+    from legopt.cli import main
+    monkeypatch.setattr(legopt.urdf, "robot_data_root", lambda: None)
+    assert main(["list"]) == 0
+    out = capsys.readouterr().out
+    line = next(l for l in out.splitlines() if l.startswith("solo12-stance"))
+    assert "(unavailable)" in line and "pip install 'legopt[urdf]'" in line
+    assert any(l.startswith("ideal-leg") and "three-link" in l for l in out.splitlines())
