@@ -148,17 +148,21 @@ def solver_history(path: Path, history: dict) -> None:
     """IPOPT's objective t and primal constraint violation per iteration."""
     plt = _pyplot()
     fig, (a, b) = plt.subplots(1, 2, figsize=(8.4, 3.4), dpi=120)
-    obj = np.asarray(history.get("obj", []), float)
+    obj = np.abs(np.asarray(history.get("obj", []), float))
     inf = np.asarray(history.get("inf_pr", []), float)
-    it = np.arange(len(obj))
-    a.plot(it, np.abs(obj) + 1e-300, marker=".", color="tab:blue")
-    a.set_yscale("log")
-    a.set_xlabel("IPOPT iteration")
-    a.set_ylabel("|objective t| = bound on σ_max²")
-    b.plot(np.arange(len(inf)), np.maximum(inf, 1e-300), marker=".", color="tab:purple")
-    b.set_yscale("log")
-    b.set_xlabel("IPOPT iteration")
-    b.set_ylabel("constraint violation")
+
+    def positive(ax, y, color):          # a log axis cannot show zeros: leave them out, and say so
+        it = np.arange(len(y))
+        keep = y > 0
+        ax.plot(it[keep], y[keep], marker=".", color=color)
+        ax.set_yscale("log")
+        ax.set_xlabel("IPOPT iteration")
+        return int((~keep).sum())
+
+    zeros = positive(a, obj, "tab:blue")
+    a.set_ylabel("|objective t| = bound on σ_max²" + (f"\n({zeros} zero values not shown)" if zeros else ""))
+    zeros = positive(b, inf, "tab:purple")
+    b.set_ylabel("constraint violation" + (f"\n({zeros} zero values not shown)" if zeros else ""))
     for ax in (a, b):
         ax.grid(True, alpha=0.3)
     fig.tight_layout()
