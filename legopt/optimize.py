@@ -136,18 +136,15 @@ def transcribe(problem: Problem, *, ipopt: dict | None = None) -> Transcription:
         R_all = ca.Function("R_all", [z], [ca.horzcat(*Rcols)])
     m = R.shape[0]
     n_min = 2 ** m - 1
-    scen_names = set(names)
     g, rows = [], []
     for k in range(K):
         g.append(Gmat[0:n_min, k])
         rows += [ConstraintRow(f"eigenvalue bound, scenario {k + 1}", 0.0, np.inf, "bound")] * n_min
     r = n_min
     for c in problem.constraints:
-        ks = range(K) if c.names & (scen_names | {"leg_mass"}) else range(1)
-        for k in ks:
+        for k in problem.constraint_scenarios(c):
             g.append(Gmat[r, k])
-            rows.append(ConstraintRow(c.text if len(ks) == 1 else f"{c.text} (scenario {k + 1})",
-                                      0.0 if c.equality else -np.inf, 0.0, "constraint"))
+            rows.append(ConstraintRow(problem.constraint_label(c, k), 0.0 if c.equality else -np.inf, 0.0, "constraint"))
         r += 1
     exprs = {name for name, _ in problem.expressions}
     for spec in (sp for sp in problem.template.params if sp.name in exprs):

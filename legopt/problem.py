@@ -149,6 +149,14 @@ class Problem:
                 radius=0.0 if ps.radius is None else ps.radius(env)))
         return self.template.build(si, {k: tuple(v) for k, v in parts.items()})
 
+    def constraint_scenarios(self, c: Constraint) -> range:
+        """The scenarios a constraint is imposed in: every one if it names a scenario parameter or the
+        built leg (``leg_mass``), else only the first (it is the same in all)."""
+        return range(len(self.scenarios)) if c.names & (set(self.scenario_names()) | set(BUILTINS)) else range(1)
+
+    def constraint_label(self, c: Constraint, k: int) -> str:
+        return c.text if len(self.constraint_scenarios(c)) == 1 else f"{c.text} (scenario {k + 1})"
+
     @staticmethod
     def leg_quantities(leg: Leg) -> dict[str, Scalar]:
         """Built-in names for constraints: ``leg_mass``, the mass of bodies 1…n with their parts."""

@@ -65,7 +65,6 @@ def verify(problem: Problem, values: dict[str, float]) -> Verification:
     """σ_max of every scenario at ``values`` from the joint-space route (not the compiled recursion),
     the recursion's agreement with it, and every constraint's value."""
     sig, Rs, gap, cons = [], [], 0.0, []
-    scen_names = set(problem.scenario_names())
     for k in range(len(problem.scenarios)):
         env = problem.environment(values, k)
         leg = problem.leg(env)
@@ -76,9 +75,8 @@ def verify(problem: Problem, values: dict[str, float]) -> Verification:
         sig.append(float(np.linalg.svd(Rj, compute_uv=False)[0]))
         full = env | Problem.leg_quantities(leg)
         for c in problem.constraints:
-            if k == 0 or c.names & (scen_names | {"leg_mass"}):
-                label = c.text if len(problem.scenarios) == 1 or not c.names & scen_names else f"{c.text} (scenario {k + 1})"
-                cons.append(ConstraintValue(label, float(c.lhs(full)), float(c.rhs(full)), c.equality))
+            if k in problem.constraint_scenarios(c):
+                cons.append(ConstraintValue(problem.constraint_label(c, k), float(c.lhs(full)), float(c.rhs(full)), c.equality))
     bounds = tuple(p.name for p in problem.free if p.high > p.low and
                    min(values[p.name] - p.low, p.high - values[p.name]) <= 1e-7 * (p.high - p.low))
     return Verification(tuple(sig), tuple(Rs), gap, tuple(cons), bounds)

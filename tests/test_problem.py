@@ -127,3 +127,20 @@ def test_two_link_ideal_design_transmits_nothing():
     problem = P(f"leg: {{template: two-link}}\nparameters: {{r1: {r1!r}, r2: {r2!r}}}\n")
     assert evaluate(problem).sigma_max < 1e-12
     assert evaluate(problem.with_settings({"knee_angle": "80"})).sigma_max > 1e-3
+
+
+def test_per_scenario_constraints_are_labelled_alike_in_the_nlp_and_the_verification():
+    from legopt.optimize import transcribe
+    problem = P("""
+leg:
+  template: three-link
+  parts: {lower_leg: [{point: {mass: extra, at: [0.45, 0]}}]}
+parameters:
+  extra: {min: 0, max: 1, init: 0.1, unit: kg}
+constraints: ["leg_mass <= 6.4", "extra <= 0.9"]
+scenarios: {ankle_angle: [85, 95]}
+""")
+    sol = solve(problem)
+    labels = [c.label for c in sol.verification.constraints]
+    assert sorted(labels) == sorted(r.label for r in transcribe(problem).rows if r.kind == "constraint")
+    assert sorted(labels) == ["extra <= 0.9", "leg_mass <= 6.4 (scenario 1)", "leg_mass <= 6.4 (scenario 2)"]
