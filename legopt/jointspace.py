@@ -95,24 +95,30 @@ class JointSpaceModel:
     K: np.ndarray
 
 
-def joint_space_model(leg: Leg) -> JointSpaceModel:
-    """Assemble the floating chain's joint-space inertia and point Jacobians."""
-    n = leg.n
-    r, H, Jt, K = _torso(leg, n)
-    N = r + n
-    frames = [Frame(Jt[:3], Jt[3:])]
-    for i, (joint, body) in enumerate(zip(leg.joints, leg.bodies)):
+def hang_chain(base: Frame, joints, bodies, first: int, N: int) -> tuple[np.ndarray, list[Frame]]:
+    """A serial chain hanging from ``base``, its joint rates at coordinates first, first + 1, …:
+    its bodies' and rotors' contribution to H, and every body's Frame (base first)."""
+    H = np.zeros((N, N))
+    frames = [base]
+    for i, (joint, body) in enumerate(zip(joints, bodies)):
         sel = np.zeros(N)
-        sel[r + i] = 1.0
+        sel[first + i] = 1.0
         parent = frames[-1]
         child = parent.turned(joint.axis, joint.point, sel)
-        H = H + body_energy_matrix(body, child)
+        H += body_energy_matrix(body, child)
         if joint.rotor is not None:
             rotor = joint.rotor
             spun = parent.turned(rotor.axis, rotor.point, float(np.asarray(rotor.gear)) * sel)
-            H = H + body_energy_matrix(rotor.body, spun)
+            H += body_energy_matrix(rotor.body, spun)
         frames.append(child)
-    return JointSpaceModel(H=H, JP=frames[-1].point(leg.P), JQ=frames[0].point(leg.Q), K=K)
+    return H, frames
+
+
+def joint_space_model(leg: Leg) -> JointSpaceModel:
+    """Assemble the floating chain's joint-space inertia and point Jacobians."""
+    r, H, Jt, K = _torso(leg, leg.n)
+    H_leg, frames = hang_chain(Frame(Jt[:3], Jt[3:]), leg.joints, leg.bodies, r, r + leg.n)
+    return JointSpaceModel(H=H + H_leg, JP=frames[-1].point(leg.P), JQ=frames[0].point(leg.Q), K=K)
 
 
 def joint_space_shock_matrix(leg: Leg) -> np.ndarray:
@@ -146,17 +152,9 @@ def constrained_torso(torso: Body, limbs: tuple[Limb, ...]) -> ConstrainedTorso:
     K = []
     col = 6
     for limb in limbs:
-        frame = base
-        for joint, body in zip(limb.joints, limb.bodies):
-            sel = np.zeros(N)
-            sel[col] = 1.0
-            col += 1
-            parent = frame
-            frame = parent.turned(joint.axis, joint.point, sel)
-            H = H + body_energy_matrix(body, frame)
-            if joint.rotor is not None:
-                spun = parent.turned(joint.rotor.axis, joint.rotor.point, float(np.asarray(joint.rotor.gear)) * sel)
-                H = H + body_energy_matrix(joint.rotor.body, spun)
+        H_limb, frames = hang_chain(base, limb.joints, limb.bodies, col, N)
+        H = H + H_limb
+        col += len(limb.bodies)
         if limb.in_contact:
-            K.append(frame.point(limb.foot))
+            K.append(frames[-1].point(limb.foot))
     return ConstrainedTorso(H=H, J=Jt, K=np.vstack(K) if K else np.zeros((0, N)))
