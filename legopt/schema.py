@@ -90,7 +90,6 @@ class _Parser:
 
     def urdf_template(self, leg: Mapping) -> Template:
         """``leg: {urdf, base, foot, stance, Q, configuration}``: a real robot's leg (see legopt.urdf)."""
-        import fnmatch
         from legopt.leg import LegError
         from legopt.urdf import UrdfLeg, urdf_template
         _keys(leg, URDF_KEYS, self.source, "leg", "a URDF leg")
@@ -105,20 +104,10 @@ class _Parser:
             raise self.fail("leg.Q", Q, "must be [x, y, z] in the base frame, metres")
         Q = tuple(_number(v, self.source, "leg.Q") for v in Q)
         config = _mapping(leg.get("configuration"), self.source, "leg.configuration", "joint (or pattern): angle in degrees")
+        angles = tuple((str(pattern), math.radians(_constant(raw, self.source, f"leg.configuration.{pattern}")))
+                       for pattern, raw in config.items())
         try:
-            spec = UrdfLeg(leg["urdf"], leg["base"], leg["foot"], tuple(stance), Q)
-            probe = urdf_template(spec, relative_to=Path(self.source).parent)
-            joints = [p.name[2:] for p in probe.params if p.name.startswith("q_")]
-            angles: dict[str, float] = {}
-            for pattern, raw in config.items():
-                key = f"leg.configuration.{pattern}"
-                value = _constant(raw, self.source, key)
-                hits = fnmatch.filter(joints, str(pattern))
-                if not hits:
-                    raise self.fail(key, raw, f"matches no revolute joint; joints: {', '.join(joints)}")
-                for j in hits:
-                    angles[j] = math.radians(value)
-            return urdf_template(UrdfLeg(spec.urdf, spec.base, spec.foot, spec.stance, Q, tuple(angles.items())),
+            return urdf_template(UrdfLeg(leg["urdf"], leg["base"], leg["foot"], tuple(stance), Q, angles),
                                  relative_to=Path(self.source).parent)
         except LegError as err:
             raise self.fail("leg", leg["urdf"], str(err)) from None

@@ -11,6 +11,7 @@ through Pinocchio's ``crba`` and frame Jacobians that the tests hold the recursi
 """
 from __future__ import annotations
 
+import fnmatch
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -72,7 +73,7 @@ class UrdfLeg:
     foot: str
     stance: tuple[str, ...] = ()
     Q: tuple[float, float, float] = (0.0, 0.0, 0.0)     # in the base frame [m]
-    configuration: tuple[tuple[str, float], ...] = ()    # joint name → angle [rad]
+    configuration: tuple[tuple[str, float], ...] = ()    # joint name or glob pattern → angle [rad]
 
 
 class Robot:
@@ -201,8 +202,7 @@ class Kinematics:
         return LinkFrame(a.reshape(3, 1), np.column_stack([along, across, np.cross(along, across)]))
 
 
-def _angle_specs(robot: Robot) -> list[ParamSpec]:
-    config = dict(robot.spec.configuration)
+def _angle_specs(robot: Robot, config: Mapping[str, float]) -> list[ParamSpec]:
     return [ParamSpec(f"q_{n}", math.degrees(config.get(n, 0.0)), "deg", f"joint {n} angle at impact", low=-360.0, high=360.0)
             for n in robot.revolute]
 
@@ -215,10 +215,14 @@ def urdf_template(spec: UrdfLeg, *, relative_to: Path | None = None) -> Template
             raise LegError(f"urdf: configuration.{name} = {a!r} is not finite")
     robot = Robot(spec, find_urdf(spec.urdf, relative_to=relative_to))
     m = robot.model
-    unknown = [n for n, _ in spec.configuration if n not in robot.revolute]
-    if unknown:
-        raise LegError(f"urdf {robot.path.name}: configuration names no revolute joint {unknown[0]!r}; known: {', '.join(robot.revolute)}")
-    params = _angle_specs(robot)
+    config: dict[str, float] = {}
+    for pattern, a in spec.configuration:          # later patterns win, as written
+        hits = fnmatch.filter(robot.revolute, pattern)
+        if not hits:
+            raise LegError(f"urdf {robot.path.name}: configuration {pattern!r} matches no revolute joint; "
+                           f"joints: {', '.join(robot.revolute)}")
+        config |= dict.fromkeys(hits, a)
+    params = _angle_specs(robot, config)
     for j, link in zip(robot.chain, robot.links):
         n = m.names[j]
         params += [ParamSpec(f"{n}_rotor_inertia", 0.0, "kg m^2", f"{n} rotor inertia (housed in its parent)", low=0.0),
