@@ -41,8 +41,6 @@ def matrix(x: object) -> Array:
     """A 2-D array: CasADi values pass through, anything else becomes a float numpy array."""
     if isinstance(x, _CASADI):
         return x
-    if isinstance(x, np.ndarray) and x.dtype == object:
-        return block([[e for e in row] for row in x])
     return np.atleast_2d(np.asarray(x, dtype=float))
 
 

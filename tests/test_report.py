@@ -145,7 +145,7 @@ def test_solve_can_start_from_an_exported_parameter_set(exported):
 
 def test_a_changed_problem_file_is_reported_when_reloading(tmp_path):
     f = tmp_path / "mine.yaml"
-    f.write_text((Path(load("knee-extension").source).name and load("knee-extension").text))
+    f.write_text(load("knee-extension").text)
     assert legopt("solve", str(f), "--out", "o", cwd=tmp_path).returncode == 0
     f.write_text(f.read_text().replace("max: 105", "max: 104"))
     r = legopt("evaluate", str(f), "--params", "o/params.yaml", cwd=tmp_path)
