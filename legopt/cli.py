@@ -13,9 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-from legopt.leg import LegError
-from legopt.problem import NO_VALUE, ProblemError
-from legopt.schema import bundled_names, load
+from legopt.core.leg import LegError
+from legopt.problem.problem import NO_VALUE, ProblemError
+from legopt.problem.schema import bundled_names, load
 
 EXIT_BAD_INPUT = 2
 
@@ -39,7 +39,7 @@ def _problem(args):
     problem = load(args.problem)
     params = getattr(args, "params", None) or getattr(args, "init", None)
     if params:
-        from legopt.export import read_params, stale
+        from legopt.output.export import read_params, stale
         values = read_params(Path(params), problem)
         if stale(Path(params), problem):
             print(f"legopt: warning: {params}: {problem.source} has changed since this parameter set was exported",
@@ -68,7 +68,7 @@ def _format_matrix(R: np.ndarray) -> str:
 
 
 def cmd_evaluate(args) -> int:
-    from legopt.evaluate import evaluate
+    from legopt.solve.evaluate import evaluate
     problem = _problem(args)
     ev = evaluate(problem)
     if args.json:
@@ -100,9 +100,9 @@ def _over(text: str) -> tuple[str, np.ndarray]:
 
 
 def cmd_sweep(args) -> int:
-    from legopt.evaluate import sweep
-    from legopt.figures import sigma_curves
-    from legopt.files import atomic_text, atomic_write
+    from legopt.solve.evaluate import sweep
+    from legopt.output.figures import sigma_curves
+    from legopt.output.files import atomic_text, atomic_write
     problem = _problem(args)
     key, xs = _over(args.over)
     sig = sweep(problem, key, xs)
@@ -153,17 +153,17 @@ def _print_solution(sol) -> None:
 
 
 def cmd_solve(args) -> int:
-    from legopt.solution import solve
+    from legopt.solve.solution import solve
     problem = _problem(args)
     if not problem.free:
         raise ProblemError(problem.source, "parameters", NO_VALUE,
                            "no free parameters to optimise (give one {min, max}); use `legopt evaluate`")
     if args.out:
-        from legopt.export import check_destination
+        from legopt.output.export import check_destination
         check_destination(Path(args.out), problem, force=args.force)   # refuse before the work, not after
     sol = solve(problem, starts=args.starts, seed=args.seed)
     if args.out:
-        from legopt.export import export
+        from legopt.output.export import export
         export(sol, Path(args.out), force=args.force)
     if args.json:
         print(json.dumps(sol.as_json()))

@@ -20,11 +20,11 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from legopt import shock
-from legopt.evaluate import batch_R, shock_function
-from legopt.schema import load, parse
-from legopt.solution import solve
-from legopt.optimize import transcribe
+from legopt.core import shock
+from legopt.solve.evaluate import batch_R, shock_function
+from legopt.problem.schema import load, parse
+from legopt.solve.solution import solve
+from legopt.solve.nlp import transcribe
 
 
 def timed(fn, repeats: int, warmup: int = 1) -> dict:
@@ -82,7 +82,7 @@ def throughput(N: int, repeats: int, out: dict) -> None:
                                                      "min_s": t["min"] / per, "max_s": t["max"] / per, "build_s": build})
     # Solo-12: designs (rotors, gears, a mass scale) at a fixed stance configuration, vs Pinocchio per call
     try:
-        from legopt.urdf import pinocchio_shock_matrix
+        from legopt.legs.urdf import pinocchio_shock_matrix
         problem = load("solo12-stance")
         names = ("FL_HFE_rotor_inertia", "FL_HFE_gear", "FL_KFE_rotor_inertia", "FL_KFE_gear", "FL_LOWER_LEG_mass_scale")
         rng = np.random.default_rng(0)
@@ -151,7 +151,7 @@ def scipy_solve(problem, method: str):
 
 
 def solves(repeats: int, out: dict) -> None:
-    from legopt.solution import verify
+    from legopt.solve.solution import verify
     rows = []
     for name in ("ideal-leg", "knee-extension", "robust-landing"):
         problem = load(name)
@@ -182,7 +182,7 @@ def solves(repeats: int, out: dict) -> None:
 
 def chain_scale(sizes, repeats: int, out: dict) -> None:
     from dataclasses import replace
-    from legopt.testing import random_leg
+    from legopt.checks.random_legs import random_leg
     rows, prev = [], None
     for n in sizes:
         leg = random_leg(np.random.default_rng(n), n, torso="given", rotors=True)

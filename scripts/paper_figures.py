@@ -13,9 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-from legopt.evaluate import sweep
-from legopt.figures import sigma_curves
-from legopt.schema import load
+from legopt.solve.evaluate import sweep
+from legopt.output.figures import sigma_curves
+from legopt.problem.schema import load
 
 ANGLES = np.linspace(60.0, 120.0, 241)
 XLABEL = "interior ankle angle θ (ankle→P vs ankle→knee) [deg]"

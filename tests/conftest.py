@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from legopt.templates import THREE_LINK
+from legopt.legs.templates import THREE_LINK
 
 
 @pytest.fixture

@@ -26,7 +26,7 @@ def test_evaluate_json_from_a_fresh_directory(tmp_path):
     assert len(out["R"]) == 2 and len(out["R"][0]) == 2
     assert out["parameters"]["ankle_angle"] == 75.0 and out["parameters"]["r2"] == 0.16
     assert 0.01 < out["sigma_max"] < 1.0
-    from legopt.shock import sigma_max
+    from legopt.core.shock import sigma_max
     import numpy as np
     assert abs(sigma_max(np.array(out["R"])) - out["sigma_max"]) < 1e-15
 
@@ -159,9 +159,9 @@ def test_bad_problem_file_on_solve_writes_nothing(tmp_path):
 
 
 def test_list_without_the_urdf_extra_names_what_is_missing(monkeypatch, capsys):
-    import legopt.urdf
+    import legopt.legs.urdf
     from legopt.cli import main
-    monkeypatch.setattr(legopt.urdf, "robot_data_root", lambda: None)
+    monkeypatch.setattr(legopt.legs.urdf, "robot_data_root", lambda: None)
     assert main(["list"]) == 0
     out = capsys.readouterr().out
     line = next(l for l in out.splitlines() if l.startswith("solo12-stance"))

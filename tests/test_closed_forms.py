@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from legopt.leg import Body, FreeTorso, Joint, Leg
-from legopt.shock import shock_matrix, sigma_max, transmission
+from legopt.core.leg import Body, FreeTorso, Joint, Leg
+from legopt.core.shock import shock_matrix, sigma_max, transmission
 from conftest import three_link
 
 
@@ -47,7 +47,7 @@ def test_a_leg_welded_to_the_torso_passes_the_foot_velocity_on_rigidly():
     R is the rigid-body map between two points of one body (a closed form of its own)."""
     torso = Body(2.0, [0.0, 0.3, 0.0], np.diag([0.03, 0.02, 0.04]))
     foot = Body(1.0, [0.1, -0.2, 0.0], np.diag([0.01, 0.02, 0.015]))
-    from legopt.leg import Rotor
+    from legopt.core.leg import Rotor
     # the rotor's energy is ½J(ω_z + n q̇)²: large J and n force q̇ = −ω_z/n → 0
     locked = Rotor(Body(0.0, [0, 0, 0], np.diag([0.0, 0.0, 1e2])), [0, 0, 1], [0, 0, 0], gear=1e6)
     P, Q = np.array([0.15, -0.35, 0.0]), np.array([0.0, 0.5, 0.05])
@@ -69,7 +69,7 @@ def test_a_leg_welded_to_the_torso_passes_the_foot_velocity_on_rigidly():
 def test_centre_of_percussion_of_the_ideal_leg_lies_on_p_and_on_the_ankle():
     """The paper's reading of Fig. 2: the foot's centre of percussion about the ankle is P, and the
     lower leg's about the knee is the ankle."""
-    from legopt.leg import centre_of_percussion
+    from legopt.core.leg import centre_of_percussion
     leg = three_link()
     knee, ankle = leg.joints
     lower, foot = leg.bodies

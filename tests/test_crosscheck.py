@@ -2,9 +2,9 @@
 import numpy as np
 import pytest
 
-from legopt.jointspace import joint_space_shock_matrix
-from legopt.shock import shock_matrix
-from legopt.testing import random_leg
+from legopt.checks.jointspace import joint_space_shock_matrix
+from legopt.core.shock import shock_matrix
+from legopt.checks.random_legs import random_leg
 from conftest import three_link
 
 

@@ -4,9 +4,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from legopt.leg import Body, Joint, Leg, Rotor
-from legopt.shock import articulated_chain, joint_step, shock_matrix, sigma_max
-from legopt.testing import random_leg
+from legopt.core.leg import Body, Joint, Leg, Rotor
+from legopt.core.shock import articulated_chain, joint_step, shock_matrix, sigma_max
+from legopt.checks.random_legs import random_leg
 from conftest import random_rotation, three_link
 
 TORSOS = ["free", "given", "constrained"]

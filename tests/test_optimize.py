@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize
 
-from legopt.jointspace import joint_space_shock_matrix
-from legopt.optimize import transcribe
-from legopt.schema import load, parse
-from legopt.shock import reported_block
-from legopt.solution import solve
+from legopt.checks.jointspace import joint_space_shock_matrix
+from legopt.solve.nlp import transcribe
+from legopt.problem.schema import load, parse
+from legopt.core.shock import reported_block
+from legopt.solve.solution import solve
 
 
 def legopt(*args, cwd):
@@ -192,7 +192,7 @@ def test_a_solve_that_runs_out_of_iterations_is_failed_not_solved():
 def test_a_bound_that_does_not_hold_on_the_independent_route_is_not_called_solved(monkeypatch):
     """A start whose bound t is below the verified σ_max² (a solver claiming more than is true, as
     IPOPT's default 1e-8 relaxation of every limit once allowed here) must not count as converged."""
-    import legopt.solution as S
+    import legopt.solve.solution as S
     from dataclasses import replace
     real = S.run_start
     monkeypatch.setattr(S, "run_start", lambda tr, z0, index=0: (lambda st: replace(st, t=0.9 * st.t))(real(tr, z0, index)))
@@ -203,7 +203,7 @@ def test_a_bound_that_does_not_hold_on_the_independent_route_is_not_called_solve
 
 @pytest.mark.parametrize("name", ["geared-knee", "quadruped-3d"])
 def test_own_problems_solve_and_improve_on_their_start(name):
-    from legopt.evaluate import evaluate
+    from legopt.solve.evaluate import evaluate
     problem = load(name)
     sol = solve(problem, starts=2)
     assert sol.status == "solved"
@@ -224,7 +224,7 @@ def test_geared_knee_optimum_gear_is_interior_and_beats_no_gear():
     n = sol.values["knee_gear"]
     assert -30 < n < 30 and "knee_gear" not in sol.verification.at_bounds
     ungeared = problem.with_settings({"knee_gear": "0", "r2": str(sol.values["r2"])})
-    from legopt.evaluate import evaluate
+    from legopt.solve.evaluate import evaluate
     assert sol.sigma_max < evaluate(ungeared).sigma_max
 
 
@@ -237,7 +237,7 @@ def test_solving_from_the_optimum_converges_and_is_not_called_infeasible():
 
 
 def test_ipopt_claiming_infeasible_with_nothing_violated_is_failed_not_infeasible(monkeypatch):
-    import legopt.solution as S
+    import legopt.solve.solution as S
     real = S.run_start
 
     def lying(tr, z0, index=0):

@@ -2,11 +2,11 @@
 import numpy as np
 import pytest
 
-from legopt.evaluate import evaluate
-from legopt.leg import Body, compose
-from legopt.schema import load, parse
-from legopt.shock import transmission
-from legopt.solution import solve
+from legopt.solve.evaluate import evaluate
+from legopt.core.leg import Body, compose
+from legopt.problem.schema import load, parse
+from legopt.core.shock import transmission
+from legopt.solve.solution import solve
 
 
 def P(text, name="t"):
@@ -117,7 +117,7 @@ scenarios:
 
 
 def test_a_derived_quantity_may_not_use_the_built_leg():
-    from legopt.problem import ProblemError
+    from legopt.problem.problem import ProblemError
     with pytest.raises(ProblemError, match="leg_mass is known only once the leg is built"):
         P("leg: {template: three-link}\nderived: {x: 'leg_mass + 1'}\n")
 
@@ -130,7 +130,7 @@ def test_two_link_ideal_design_transmits_nothing():
 
 
 def test_per_scenario_constraints_are_labelled_alike_in_the_nlp_and_the_verification():
-    from legopt.optimize import transcribe
+    from legopt.solve.nlp import transcribe
     problem = P("""
 leg:
   template: three-link

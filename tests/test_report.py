@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 import yaml
 
-from legopt import export as export_mod
-from legopt.report import fmt, fmt_sigma
-from legopt.schema import load
-from legopt.solution import solve, verify
+from legopt.output import export as export_mod
+from legopt.output.report import fmt, fmt_sigma
+from legopt.problem.schema import load
+from legopt.solve.solution import solve, verify
 
 
 def legopt(*args, cwd):

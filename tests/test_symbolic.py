@@ -5,11 +5,11 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from legopt.evaluate import shock_function
-from legopt.schema import load
-from legopt.shock import shock_matrix, sigma_max, sigma_max_squared, transmission
-from legopt.templates import THREE_LINK
-from legopt.testing import random_leg
+from legopt.solve.evaluate import shock_function
+from legopt.problem.schema import load
+from legopt.core.shock import shock_matrix, sigma_max, sigma_max_squared, transmission
+from legopt.legs.templates import THREE_LINK
+from legopt.checks.random_legs import random_leg
 
 
 def _si(values):
@@ -97,7 +97,7 @@ def test_derivative_of_sigma_max_squared_on_random_3d_chains(rng):
 
 
 def test_sweep_uses_the_same_numbers_as_evaluate():
-    from legopt.evaluate import evaluate, sweep
+    from legopt.solve.evaluate import evaluate, sweep
     problem = load("fig5")
     xs = np.array([60.0, 85.0, 110.0])
     got = sweep(problem, "ankle_angle", xs)

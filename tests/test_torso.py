@@ -2,10 +2,10 @@
 import numpy as np
 import pytest
 
-from legopt.jointspace import Limb, constrained_torso, joint_space_shock_matrix
-from legopt.leg import ConstrainedTorso, FreeTorso, GivenTorso, Leg
-from legopt.shock import TorsoError, projected_inertia, shock_matrix
-from legopt.testing import random_body, random_chain, random_leg
+from legopt.checks.jointspace import Limb, constrained_torso, joint_space_shock_matrix
+from legopt.core.leg import ConstrainedTorso, FreeTorso, GivenTorso, Leg
+from legopt.core.shock import TorsoError, projected_inertia, shock_matrix
+from legopt.checks.random_legs import random_body, random_chain, random_leg
 
 
 def test_projection_of_a_bare_free_torso_is_its_rigid_inertia(rng):
@@ -67,6 +67,6 @@ def test_a_torso_left_with_too_few_freedoms_by_two_joint_limbs_is_a_clear_error(
 
 
 def test_constrained_torso_checks_its_shapes():
-    from legopt.leg import LegError
+    from legopt.core.leg import LegError
     with pytest.raises(LegError, match="J 6×N"):
         ConstrainedTorso(np.eye(7), np.eye(6))

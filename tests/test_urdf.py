@@ -13,12 +13,12 @@ import pytest
 
 import pinocchio  # noqa: F401  (the urdf extra; a missing install is an error here, not a skip)
 
-from legopt.leg import LegError
-from legopt.schema import load
-from legopt.shock import shock_matrix
-from legopt.solution import solve
-from legopt.templates import Part
-from legopt.urdf import UrdfLeg, pinocchio_shock_matrix, robot_data_root, urdf_template
+from legopt.core.leg import LegError
+from legopt.problem.schema import load
+from legopt.core.shock import shock_matrix
+from legopt.solve.solution import solve
+from legopt.legs.templates import Part
+from legopt.legs.urdf import UrdfLeg, pinocchio_shock_matrix, robot_data_root, urdf_template
 
 ROBOTS = {   # urdf, base link, foot, stance feet
     "solo12": ("solo12.urdf", "base_link", "FL_FOOT", ("FR_FOOT", "HL_FOOT", "HR_FOOT")),
@@ -98,7 +98,7 @@ def test_redesign_of_a_real_leg_is_verified_and_agrees_with_pinocchio():
     problem = load("solo12-redesign")
     sol = solve(problem, starts=2)
     assert sol.status == "solved"
-    from legopt.evaluate import evaluate
+    from legopt.solve.evaluate import evaluate
     assert sol.sigma_max < 0.9 * evaluate(problem).sigma_max
     assert sol.verification.route_gap < 1e-10
     robot, v = problem.template.model, sol.values
@@ -114,7 +114,7 @@ def test_redesign_of_a_real_leg_is_verified_and_agrees_with_pinocchio():
 
 
 def test_redesign_report_renders(tmp_path):
-    from legopt.export import export
+    from legopt.output.export import export
     sol = solve(load("solo12-redesign"))
     export(sol, tmp_path / "o")
     html = (tmp_path / "o" / "report.html").read_text()
@@ -183,7 +183,7 @@ def test_urdf_problem_errors_reach_the_cli_as_one_line(tmp_path):
 
 
 def test_sweeping_a_joint_angle_of_a_urdf_leg_is_numeric(tmp_path):
-    from legopt.evaluate import sweep
+    from legopt.solve.evaluate import sweep
     problem = load("solo12-stance")
     xs = np.array([-100.0, -91.6732, -80.0])
     got = sweep(problem, "q_FL_KFE", xs)

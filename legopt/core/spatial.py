@@ -3,12 +3,12 @@
 Conventions, stated once: a spatial motion vector is ``[ω; v]`` where ``v`` is the velocity of the
 body-fixed point at the world origin (Plücker coordinates, one world frame fixed at the impact
 instant); a spatial force is ``[n; f]`` with ``n`` the moment about the origin.  All 3-vectors are
-(3, 1) columns.  Every function works on numpy values and CasADi SX/MX alike (see ``legopt.ops``).
+(3, 1) columns.  Every function works on numpy values and CasADi SX/MX alike (see ``legopt.core.ops``).
 """
 from __future__ import annotations
 
-from legopt import ops
-from legopt.ops import Array
+from legopt.core import ops
+from legopt.core.ops import Array
 
 
 def skew(p: Array) -> Array:

@@ -3,9 +3,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from legopt.jointspace import Limb, constrained_torso
-from legopt.leg import Body, FreeTorso, GivenTorso, Joint, Leg, Rotor
-from legopt.shock import null_space
+from legopt.checks.jointspace import Limb, constrained_torso
+from legopt.core.leg import Body, FreeTorso, GivenTorso, Joint, Leg, Rotor
+from legopt.core.shock import null_space
 
 
 def random_unit(rng: np.random.Generator) -> np.ndarray:

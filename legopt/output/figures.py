@@ -77,7 +77,7 @@ def leg_drawing(path: Path, leg, *, baseline=None, title: str = "") -> None:
     """A to-scale drawing of the leg at impact: segments, joints, centres of mass, P, Q and each link's
     centre of percussion about its joint (where an impulse passes nothing through that joint).
     A planar leg is drawn in its x–y plane; a 3-D leg as side (x–z) and front (y–z) views."""
-    from legopt.leg import FreeTorso, centre_of_percussion
+    from legopt.core.leg import FreeTorso, centre_of_percussion
     plt = _pyplot()
     views = [(0, 1, "x [m]", "y [m]")] if leg.planar else [(0, 2, "x [m] (side view)", "z [m]"), (1, 2, "y [m] (front view)", "z [m]")]
     fig, axes = plt.subplots(1, len(views), figsize=(max(6.4, 5.2 * len(views)), 5.6), dpi=120, squeeze=False)

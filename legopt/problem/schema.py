@@ -1,6 +1,6 @@
-"""Reading design problems: YAML text → a validated ``legopt.problem.Problem``.
+"""Reading design problems: YAML text → a validated ``legopt.problem.problem.Problem``.
 
-The schema is described in ``legopt.problem``.  Every error is a ``ProblemError`` whose one-line
+The schema is described in ``legopt.problem.problem``.  Every error is a ``ProblemError`` whose one-line
 message names the file, the key and the value; nothing here evaluates anything.
 """
 from __future__ import annotations
@@ -13,9 +13,9 @@ from types import MappingProxyType
 
 import yaml
 
-from legopt.expr import Constraint, Expression, ExpressionError, parse_constraint, parse_expression
-from legopt.problem import BUILTINS, NO_VALUE, FreeParam, PartSpec, Problem, ProblemError, check_physical
-from legopt.templates import TEMPLATES, Template
+from legopt.problem.expr import Constraint, Expression, ExpressionError, parse_constraint, parse_expression
+from legopt.problem.problem import BUILTINS, NO_VALUE, FreeParam, PartSpec, Problem, ProblemError, check_physical
+from legopt.legs.templates import TEMPLATES, Template
 
 TOP_KEYS = ("description", "leg", "parameters", "derived", "constraints", "scenarios", "objective")
 FREE_KEYS = ("min", "max", "init", "unit")
@@ -89,9 +89,9 @@ class _Parser:
         return TEMPLATES[tname]
 
     def urdf_template(self, leg: Mapping) -> Template:
-        """``leg: {urdf, base, foot, stance, Q, configuration}``: a real robot's leg (see legopt.urdf)."""
-        from legopt.leg import LegError
-        from legopt.urdf import UrdfLeg, urdf_template
+        """``leg: {urdf, base, foot, stance, Q, configuration}``: a real robot's leg (see legopt.legs.urdf)."""
+        from legopt.core.leg import LegError
+        from legopt.legs.urdf import UrdfLeg, urdf_template
         _keys(leg, URDF_KEYS, self.source, "leg", "a URDF leg")
         for k in ("urdf", "base", "foot"):
             if not isinstance(leg.get(k), str):

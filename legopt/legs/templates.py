@@ -10,9 +10,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from legopt import ops
-from legopt.leg import Body, FreeTorso, Joint, Leg, LegError, Rotor, compose
-from legopt.ops import Array, Scalar
+from legopt.core import ops
+from legopt.core.leg import Body, FreeTorso, Joint, Leg, LegError, Rotor, compose
+from legopt.core.ops import Array, Scalar
 
 EZ = np.array([[0.0], [0.0], [1.0]])
 

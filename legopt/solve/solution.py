@@ -8,10 +8,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from legopt import shock
-from legopt.jointspace import joint_space_shock_matrix
-from legopt.optimize import Start, Transcription, run_start, start_points, transcribe
-from legopt.problem import Problem
+from legopt.core import shock
+from legopt.checks.jointspace import joint_space_shock_matrix
+from legopt.solve.nlp import Start, Transcription, run_start, start_points, transcribe
+from legopt.problem.problem import Problem
 
 CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 FEAS_TOL = 1e-7          # constraint violation accepted at a verified optimum (user units)

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-from legopt.evaluate import path_sweep
-from legopt.solution import Solution, Verification, verify
+from legopt.solve.evaluate import path_sweep
+from legopt.solve.solution import Solution, Verification, verify
 
 FIGURES = {"shock": "fig-shock-vs-angle.png", "leg": "fig-leg.png",
            "sv": "fig-singular-values.png", "solver": "fig-solver.png"}
@@ -97,7 +97,7 @@ def path(problem, key: str, xs: np.ndarray) -> tuple[tuple[str, ...], np.ndarray
 
 def draw_figures(sol: Solution, base: Verification, folder: Path) -> dict[str, str]:
     """Write the report's figures into ``folder``; returns their captions by file name."""
-    from legopt import figures
+    from legopt.output import figures
     p = sol.problem
     start = {f.name: f.init for f in p.free}
     captions = {}
@@ -256,7 +256,7 @@ def to_html(r: Report, folder: Path) -> str:
 
 
 def write_report(sol: Solution, folder: Path) -> None:
-    """Figures, report.md and report.html into ``folder`` (a staging folder: see ``legopt.export``)."""
+    """Figures, report.md and report.html into ``folder`` (a staging folder: see ``legopt.output.export``)."""
     base = verify(sol.problem, {f.name: f.init for f in sol.problem.free})
     captions = draw_figures(sol, base, folder)
     rep = build(sol, base, captions)

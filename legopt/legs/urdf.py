@@ -20,9 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-from legopt import ops
-from legopt.leg import Body, ConstrainedTorso, Joint, Leg, LegError, Rotor
-from legopt.templates import LinkFrame, ParamSpec, Part, Template, with_parts
+from legopt.core import ops
+from legopt.core.leg import Body, ConstrainedTorso, Joint, Leg, LegError, Rotor
+from legopt.legs.templates import LinkFrame, ParamSpec, Part, Template, with_parts
 
 REVOLUTE = ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned",
             "JointModelRUBX", "JointModelRUBY", "JointModelRUBZ", "JointModelRevoluteUnboundedUnaligned")

@@ -1,16 +1,18 @@
 """The shock-propagation matrix R of Singh & Featherstone (2020), eqs. (5), (12)–(16), (20)–(26).
 
-Works on numbers and CasADi symbols through the same code (``legopt.ops``).  Frames and units as in
-``legopt.spatial``: one world frame at impact, ``[ω; v]`` spatial vectors, SI.  R maps the step
+Works on numbers and CasADi symbols through the same code (``legopt.core.ops``).  Frames and units as in
+``legopt.core.spatial``: one world frame at impact, ``[ω; v]`` spatial vectors, SI.  R maps the step
 change of velocity of the foot point at P to that of the torso point at Q (3×3).
 """
 from __future__ import annotations
 
 import numpy as np
 
-from legopt import ops, spatial
-from legopt.leg import ConstrainedTorso, FreeTorso, GivenTorso, Joint, Leg, LegError, Torso
-from legopt.ops import Array
+from legopt.core import ops
+
+from legopt.core import spatial
+from legopt.core.leg import ConstrainedTorso, FreeTorso, GivenTorso, Joint, Leg, LegError, Torso
+from legopt.core.ops import Array
 
 
 class TorsoError(LegError):

@@ -1,11 +1,11 @@
 """A design problem: a validated, frozen value.  Knows nothing of files, solvers or reports.
 
-``legopt.schema`` reads it from YAML; this module says what its names mean and turns it into legs
+``legopt.problem.schema`` reads it from YAML; this module says what its names mean and turns it into legs
 (numbers or CasADi symbols).  The YAML it comes from (user units: degrees for angles, SI otherwise)::
 
     description: text
     leg:
-      template: three-link                    # see `legopt.templates`
+      template: three-link                    # see `legopt.legs.templates`
       parts:                                  # optional: parts rigidly fixed to template links
         lower_leg:
           - point: {mass: dead_mass, at: ["0.41 + extension", 0]}
@@ -28,11 +28,11 @@ from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from types import MappingProxyType
 
-from legopt import ops
-from legopt.expr import Constraint, Expression
-from legopt.leg import Leg, LegError
-from legopt.ops import Scalar
-from legopt.templates import ParamSpec, Part, Template
+from legopt.core import ops
+from legopt.problem.expr import Constraint, Expression
+from legopt.core.leg import Leg, LegError
+from legopt.core.ops import Scalar
+from legopt.legs.templates import ParamSpec, Part, Template
 
 NO_VALUE = object()   # for errors where there is no value to show
 BUILTINS = ("leg_mass",)   # names a constraint may use that the built leg provides

@@ -3,7 +3,7 @@
 Allowed: numbers, names, ``+ - * / **``, unary ``-``/``+``, parentheses, and the functions
 ``sqrt sin cos tan``; ``pi`` is a name.  A constraint is one comparison (``<=``, ``>=``, ``==``), or a
 chain such as ``0.1 <= a1 + b1 <= 0.3``.  Names stand for values in user units (degrees for angles).
-Evaluation goes through ``legopt.ops``, so the same expression gives numbers or CasADi symbols.
+Evaluation goes through ``legopt.core.ops``, so the same expression gives numbers or CasADi symbols.
 """
 from __future__ import annotations
 
@@ -12,8 +12,8 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from legopt import ops
-from legopt.ops import Scalar
+from legopt.core import ops
+from legopt.core.ops import Scalar
 
 FUNCTIONS = {"sqrt": ops.sqrt, "sin": ops.sin, "cos": ops.cos,
              "tan": lambda x: ops.sin(x) / ops.cos(x)}

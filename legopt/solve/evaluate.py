@@ -2,7 +2,7 @@
 
 ``shock_function`` builds R symbolically (CasADi SX) once per problem, scenario and choice of inputs,
 and returns a ``casadi.Function`` of those parameters (user units); ``sweep`` maps it over a batch in
-one call.  Both run the same ``legopt.shock`` code as the numeric path of ``evaluate``.
+one call.  Both run the same ``legopt.core.shock`` code as the numeric path of ``evaluate``.
 """
 from __future__ import annotations
 
@@ -12,8 +12,8 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from legopt import shock
-from legopt.problem import NO_VALUE, Problem, ProblemError
+from legopt.core import shock
+from legopt.problem.problem import NO_VALUE, Problem, ProblemError
 
 
 @dataclass(frozen=True)

@@ -8,7 +8,7 @@ one) followed by the leg's joint rates.  H is assembled from each body's kinetic
 ½ m |v_c|² + ½ ωᵀ I_c ω through the Jacobians of its angular velocity and of its centre of mass —
 not from spatial inertias or the articulated-body recursion — and every rotor adds its own energy,
 spinning ``gear`` times the joint rate about its axis relative to its housing.  This module uses
-neither ``legopt.spatial`` nor ``legopt.shock``, so that it checks them rather than repeats them.
+neither ``legopt.core.spatial`` nor ``legopt.core.shock``, so that it checks them rather than repeats them.
 """
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from legopt.leg import Body, ConstrainedTorso, FreeTorso, GivenTorso, Leg
+from legopt.core.leg import Body, ConstrainedTorso, FreeTorso, GivenTorso, Leg
 
 
 def _vec(x) -> np.ndarray:
@@ -73,7 +73,7 @@ def _torso(leg: Leg, N: int) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
 
 def null_space_qr(K: np.ndarray, *, tol: float = 1e-10) -> np.ndarray:
     """A basis of the null space of K from a complete QR of Kᵀ when K has full row rank (a different
-    factorisation from the SVD that ``legopt.shock`` uses for eq. 5), else from eigh(KᵀK)."""
+    factorisation from the SVD that ``legopt.core.shock`` uses for eq. 5), else from eigh(KᵀK)."""
     N = K.shape[1]
     if K.shape[0] == 0:
         return np.eye(N)

@@ -13,8 +13,10 @@ from typing import Union
 
 import numpy as np
 
-from legopt import ops, spatial
-from legopt.ops import Array, Scalar
+from legopt.core import ops
+
+from legopt.core import spatial
+from legopt.core.ops import Array, Scalar
 
 
 class LegError(ValueError):

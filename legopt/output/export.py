@@ -15,9 +15,9 @@ from pathlib import Path
 
 import yaml
 
-from legopt import __version__
-from legopt.problem import Problem, ProblemError
-from legopt.report import FIGURES, write_report
+from legopt._version import __version__
+from legopt.problem.problem import Problem, ProblemError
+from legopt.output.report import FIGURES, write_report
 
 FILES = ("params.yaml", "result.json", "report.md", "report.html", *FIGURES.values())
 

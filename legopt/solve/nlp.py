@@ -26,8 +26,8 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from legopt import shock
-from legopt.problem import Problem
+from legopt.core import shock
+from legopt.problem.problem import Problem
 
 # IPOPT's defaults relax every constraint limit by 1e-8 and accept violations of 1e-4, which lets t sit
 # below λmax by ~1 % when the 2×2 minor is ~1e-6 (measured on knee-extension); the bound must hold.

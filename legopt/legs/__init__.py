@@ -1,0 +1,1 @@
+"""Where legs come from: parametric templates and real robots from URDF."""
