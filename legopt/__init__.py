@@ -1,6 +1,103 @@
 """legopt: design robot legs that transmit the least landing shock to the torso.
 
 Implements R = Q A B of Singh & Featherstone, "Mechanical shock propagation reduction in robot legs",
-IEEE RA-L 5(2), 2020, for numbers and CasADi symbols alike.
+IEEE RA-L 5(2), 2020, for numbers and CasADi symbols alike, and minimises the worst-case σ_max(R)
+with IPOPT.  The public API (the ``legopt`` command is a thin shell over it)::
+
+    problem = legopt.load("knee-extension")            # a bundled name, a YAML file or a mapping
+    legopt.evaluate(problem).sigma_max                  # R per scenario, numerically
+    legopt.sweep(problem, "ankle_angle", [80, 90, 100]) # worst-case σ_max along one parameter
+    legopt.batch_R(problem, X)                          # R for N designs (rows of free parameters)
+    solution = legopt.solve(problem, starts=4)          # IPOPT, verified on an independent route
+    legopt.export(solution, "out/")                     # params.yaml, result.json, report, figures
+    legopt.read_params("out/params.yaml", problem)      # an exported parameter set, read back
+
+Units: SI, with angles in degrees at this edge (YAML, arguments, results); radians inside.
 """
-__version__ = "0.1.0"
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from legopt._version import __version__
+from legopt.core.leg import LegError
+from legopt.output.export import check_destination
+from legopt.output.export import export as _export
+from legopt.output.params import ParamSet
+from legopt.output.params import read_params as _read_params
+from legopt.output.sweep import write_sweep
+from legopt.problem.loading import bundled_names
+from legopt.problem.loading import load as _load_ref
+from legopt.problem.problem import NO_VALUE, Problem, ProblemError
+from legopt.problem.schema import parse
+from legopt.solving import evaluate as _ev
+from legopt.solving.evaluate import Evaluation
+from legopt.solving.solution import Solution
+from legopt.solving.solution import solve as _solve
+
+__all__ = ["__version__", "load", "evaluate", "sweep", "batch_R", "solve", "export", "read_params", "write_sweep",
+           "check_destination", "bundled_names", "Problem", "Evaluation", "Solution", "ParamSet",
+           "ProblemError", "LegError", "NO_VALUE"]
+
+
+def load(source: str | Path | Mapping, *, name: str | None = None,
+         settings: Mapping[str, float | str] | None = None) -> Problem:
+    """A validated design problem from a bundled problem's name, a YAML file's path, or a mapping
+    with the same keys as a YAML file (then ``name`` names it; default ``"problem"``).  ``settings``
+    fixes parameters at values (user units), for every scenario.  Bad input raises ``ProblemError``
+    whose one-line message names the file, the key and the value."""
+    if isinstance(source, Mapping):
+        label = name or "problem"
+        problem = parse(source, name=label, source=f"<{label}>")
+    else:
+        problem = _load_ref(str(source))
+        if name is not None:
+            raise ProblemError(str(source), "name", name, "only a problem given as a mapping takes a name")
+    return problem.with_settings(settings, source="settings") if settings else problem
+
+
+def evaluate(problem: Problem, values: Mapping[str, float] | None = None) -> Evaluation:
+    """R, its singular values and σ_max in every scenario, at the problem's values or at ``values``
+    (user units, e.g. a solution's ``values``); numeric, on the recursion."""
+    return _ev.evaluate(problem, dict(values) if values else None)
+
+
+def sweep(problem: Problem, key: str, values: Sequence[float] | np.ndarray, *, source: str = "sweep") -> np.ndarray:
+    """The worst-case σ_max over the scenarios at each value of parameter ``key`` (user units),
+    through one compiled, mapped function.  Unknown or unphysical values raise ``ProblemError``
+    naming ``source`` (where the sweep was asked for)."""
+    return _ev.sweep(problem, key, np.asarray(values, float), source=source)
+
+
+def batch_R(problem: Problem, X: np.ndarray, *, scenario: int = 0, jit: bool = False) -> np.ndarray:
+    """R for many designs at once: ``X`` is N×n, one row per design, its columns the problem's free
+    parameters in order (``[f.name for f in problem.free]``, user units); returns N×m×m (m = 2 for a
+    planar leg's in-plane block, else 3) for one scenario.  ``jit`` compiles the function first."""
+    X = np.atleast_2d(np.asarray(X, float))
+    names = tuple(f.name for f in problem.free)
+    if X.shape[1] != len(names):
+        raise ValueError(f"batch_R: X has {X.shape[1]} columns; the problem has {len(names)} free parameters {names}")
+    return _ev.batch_R(problem, names, X.T, scenario, jit=jit)
+
+
+def solve(problem: Problem, *, starts: int = 1, seed: int = 0, ipopt: Mapping | None = None) -> Solution:
+    """Minimise the worst-case σ_max by IPOPT from ``starts`` seeded starting points (the problem's
+    own first), each result re-verified on the independent joint-space route with a numpy SVD.
+    ``Solution.status`` is 'solved', 'failed' or 'infeasible', said plainly."""
+    return _solve(problem, starts=starts, seed=seed, ipopt=dict(ipopt) if ipopt else None)
+
+
+def export(solution: Solution, out: str | Path, *, force: bool = False) -> list[Path]:
+    """Write params.yaml, result.json, report.md, report.html and the figures into folder ``out``,
+    all at once (the previous files stay whole if anything fails).  A folder that holds another
+    problem's results is refused unless ``force``.  Returns the paths written."""
+    return _export(solution, Path(out), force=force)
+
+
+def read_params(path: str | Path, problem: Problem) -> ParamSet:
+    """An exported params.yaml read back for ``problem``: its values (user units) and whether the
+    problem file changed since.  Use ``problem.with_settings(ps.values, source=str(path))`` to
+    evaluate at it, ``problem.with_values(ps.values)`` to start a solve from it."""
+    return _read_params(Path(path), problem)

@@ -13,9 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from legopt.core.leg import LegError
-from legopt.problem.problem import NO_VALUE, ProblemError
-from legopt.problem.schema import bundled_names, load
+import legopt
+from legopt import NO_VALUE, LegError, ProblemError
 
 EXIT_BAD_INPUT = 2
 
@@ -35,26 +34,40 @@ def _settings(pairs: Sequence[str], flag: str = "--set") -> dict[str, str]:
     return out
 
 
-def _problem(args):
-    problem = load(args.problem)
-    params = getattr(args, "params", None) or getattr(args, "init", None)
-    if params:
-        from legopt.output.export import read_params, stale
-        values = read_params(Path(params), problem)
-        if stale(Path(params), problem):
-            print(f"legopt: warning: {params}: {problem.source} has changed since this parameter set was exported",
-                  file=sys.stderr)
-        if getattr(args, "params", None):     # evaluate: every parameter at the exported value
-            problem = problem.with_settings({k: repr(v) for k, v in values.items()}, source=params)
-        else:                                 # solve: the free parameters start from it
-            problem = problem.with_values(values)
-    return problem.with_settings(_settings(args.set))
+def _with_set(problem, args):
+    """``--set KEY=VALUE`` overrides, applied last."""
+    return problem.with_settings(_settings(args.set), source="--set")
+
+
+def _param_set(path: str, problem):
+    ps = legopt.read_params(path, problem)
+    if ps.stale:
+        print(f"legopt: warning: {path}: {problem.source} has changed since this parameter set was exported",
+              file=sys.stderr)
+    return ps
+
+
+def _evaluated_problem(args):
+    """evaluate and sweep: the problem, every parameter of ``--params`` fixed at its exported value,
+    then ``--set``."""
+    problem = legopt.load(args.problem)
+    if getattr(args, "params", None):
+        problem = problem.with_settings(_param_set(args.params, problem).values, source=args.params)
+    return _with_set(problem, args)
+
+
+def _solved_problem(args):
+    """solve: the problem, its free parameters starting from ``--init``, then ``--set``."""
+    problem = legopt.load(args.problem)
+    if args.init:
+        problem = problem.with_values(_param_set(args.init, problem).values)
+    return _with_set(problem, args)
 
 
 def cmd_list(args) -> int:
-    for name in bundled_names():
+    for name in legopt.bundled_names():
         try:
-            p = load(name)
+            p = legopt.load(name)
         except ProblemError as err:          # e.g. a URDF problem without the urdf extra installed
             print(f"{name:<16} {'(unavailable)':<18} {err.why}")
             continue
@@ -68,9 +81,8 @@ def _format_matrix(R: np.ndarray) -> str:
 
 
 def cmd_evaluate(args) -> int:
-    from legopt.solve.evaluate import evaluate
-    problem = _problem(args)
-    ev = evaluate(problem)
+    problem = _evaluated_problem(args)
+    ev = legopt.evaluate(problem)
     if args.json:
         print(json.dumps({"problem": problem.name, **ev.as_json()}))
         return 0
@@ -100,25 +112,13 @@ def _over(text: str) -> tuple[str, np.ndarray]:
 
 
 def cmd_sweep(args) -> int:
-    from legopt.solve.evaluate import sweep
-    from legopt.output.figures import sigma_curves
-    from legopt.output.files import atomic_text, atomic_write
-    problem = _problem(args)
+    problem = _evaluated_problem(args)
     key, xs = _over(args.over)
-    sig = sweep(problem, key, xs)
-    unit = problem.unit(key)
-    out = Path(args.out)
-    stem = f"{problem.name}-sweep-{key}"
-    rows = [f"{key} [{unit}],sigma_max"] + [f"{x:.10g},{s:.12e}" for x, s in zip(xs, sig)]
-    atomic_text(out / f"{stem}.csv", "\n".join(rows) + "\n")
-    fixed = ", ".join(f"{k}={v}" for k, v in _settings(args.set).items())
-    atomic_write(out / f"{stem}.png", lambda tmp: sigma_curves(
-        tmp, xs, [(problem.name, sig)], xlabel=f"{key} [{unit}]",
-        title=f"{problem.name}: σ_max against {key}" + (f" ({fixed})" if fixed else ""),
-        flexion_axis=(key == "ankle_angle")))
+    sig = legopt.sweep(problem, key, xs, source="--over")
+    csv, png = legopt.write_sweep(problem, key, xs, sig, Path(args.out), settings=_settings(args.set))
     i = int(np.argmin(sig))
-    print(f"wrote {out / (stem + '.csv')} and {out / (stem + '.png')}: {len(xs)} points, "
-          f"min sigma_max = {sig[i]:.6e} at {key} = {xs[i]:g} {unit}".rstrip())
+    print(f"wrote {csv} and {png}: {len(xs)} points, "
+          f"min sigma_max = {sig[i]:.6e} at {key} = {xs[i]:g} {problem.unit(key)}".rstrip())
     return 0
 
 
@@ -133,12 +133,12 @@ def _positive_int(text: str) -> int:
 
 
 def _print_solution(sol) -> None:
-    p, v, j = sol.problem, sol.verification, sol.as_json()
+    p, v = sol.problem, sol.verification
     print(f"{p.name}: {sol.status.upper()} — IPOPT: {sol.best.ipopt_status}, {sol.best.iterations} iterations, "
-          f"{sol.best.seconds * 1000:.1f} ms; {j['starts']['converged']} of {len(sol.starts)} starts converged")
-    block = "in-plane 2×2 block of R" if j["planar"] else "3×3 R"
+          f"{sol.best.seconds * 1000:.1f} ms; {sol.converged_count} of {len(sol.starts)} starts converged")
+    block = "in-plane 2×2 block of R" if sol.planar else "3×3 R"
     print(f"worst-case shock sigma_max = {sol.sigma_max:.6e} ({block}, verified on the joint-space route; "
-          f"solver bound sqrt(t) = {j['solver_bound']:.6e}, t − sigma_max² = {sol.bound_gap:.1e})")
+          f"solver bound sqrt(t) = {sol.solver_bound:.6e}, t − sigma_max² = {sol.bound_gap:.1e})")
     if len(p.scenarios) > 1:
         for s, sig in zip(p.scenarios, v.sigma):
             print(f"  scenario {', '.join(f'{k} = {x:g} {p.unit(k)}'.rstrip() for k, x in s.items())}: sigma_max = {sig:.6e}")
@@ -153,18 +153,18 @@ def _print_solution(sol) -> None:
 
 
 def cmd_solve(args) -> int:
-    from legopt.solve.solution import solve
-    problem = _problem(args)
+    problem = _solved_problem(args)
     if not problem.free:
         raise ProblemError(problem.source, "parameters", NO_VALUE,
                            "no free parameters to optimise (give one {min, max}); use `legopt evaluate`")
     if args.out:
-        from legopt.output.export import check_destination
-        check_destination(Path(args.out), problem, force=args.force)   # refuse before the work, not after
-    sol = solve(problem, starts=args.starts, seed=args.seed)
+        try:
+            legopt.check_destination(Path(args.out), problem, force=args.force)   # refuse before the work, not after
+        except ProblemError as err:
+            raise ProblemError(err.source, "--out", err.value, f"{err.why} (--force)") from None
+    sol = legopt.solve(problem, starts=args.starts, seed=args.seed)
     if args.out:
-        from legopt.output.export import export
-        export(sol, Path(args.out), force=args.force)
+        legopt.export(sol, Path(args.out), force=args.force)
     if args.json:
         print(json.dumps(sol.as_json()))
     else:

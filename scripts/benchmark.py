@@ -21,10 +21,11 @@ import casadi as ca
 import numpy as np
 
 from legopt.core import shock
-from legopt.solve.evaluate import batch_R, shock_function
-from legopt.problem.schema import load, parse
-from legopt.solve.solution import solve
-from legopt.solve.nlp import transcribe
+from legopt.solving.evaluate import batch_R, shock_function
+from legopt import load
+from legopt.problem.schema import parse
+from legopt.solving.solution import solve
+from legopt.solving.nlp import transcribe
 
 
 def timed(fn, repeats: int, warmup: int = 1) -> dict:
@@ -56,7 +57,7 @@ def us(t: dict, per: int) -> str:
 def throughput(N: int, repeats: int, out: dict) -> None:
     rows = []
     cases = [("fig3 (planar 3-link)", load("fig3"), "ankle_angle", (60.0, 120.0)),
-             ("quadruped-3d (3-D, 3 joints)", load("quadruped-3d").with_settings({"haa": "0"}), "kfe", (-120.0, -40.0))]
+             ("quadruped-3d (3-D, 3 joints)", load("quadruped-3d").with_settings({"haa": "0"}, source="settings"), "kfe", (-120.0, -40.0))]
     for label, problem, key, (lo, hi) in cases:
         names = problem.template.names
         base = np.array([problem.values[n] for n in names])
@@ -82,7 +83,7 @@ def throughput(N: int, repeats: int, out: dict) -> None:
                                                      "min_s": t["min"] / per, "max_s": t["max"] / per, "build_s": build})
     # Solo-12: designs (rotors, gears, a mass scale) at a fixed stance configuration, vs Pinocchio per call
     try:
-        from legopt.legs.urdf import pinocchio_shock_matrix
+        from legopt.checks.pinocchio import pinocchio_shock_matrix
         problem = load("solo12-stance")
         names = ("FL_HFE_rotor_inertia", "FL_HFE_gear", "FL_KFE_rotor_inertia", "FL_KFE_gear", "FL_LOWER_LEG_mass_scale")
         rng = np.random.default_rng(0)
@@ -93,7 +94,7 @@ def throughput(N: int, repeats: int, out: dict) -> None:
             t0 = time.perf_counter()
             batch_R(problem, names, X[:, :2], jit=jit)
             res["compiled+jit" if jit else "compiled (map)"] = (timed(lambda: batch_R(problem, names, X, jit=jit), repeats), N, time.perf_counter() - t0)
-        robot = problem.template.model
+        robot = problem.template.robot
         env = problem.environment()
         angles = {n: np.radians(env[f"q_{n}"]) for n in robot.revolute}
         M = max(50, N // 50)
@@ -151,7 +152,7 @@ def scipy_solve(problem, method: str):
 
 
 def solves(repeats: int, out: dict) -> None:
-    from legopt.solve.solution import verify
+    from legopt.solving.solution import verify
     rows = []
     for name in ("ideal-leg", "knee-extension", "robust-landing"):
         problem = load(name)

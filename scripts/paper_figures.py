@@ -13,9 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-from legopt.solve.evaluate import sweep
+from legopt.solving.evaluate import sweep
 from legopt.output.figures import sigma_curves
-from legopt.problem.schema import load
+from legopt import load
 
 ANGLES = np.linspace(60.0, 120.0, 241)
 XLABEL = "interior ankle angle θ (ankle→P vs ankle→knee) [deg]"
@@ -34,19 +34,19 @@ def main() -> None:
     out.mkdir(parents=True, exist_ok=True)
 
     fig3 = load("fig3")
-    curves = [(f"r2 = {r2:g} m", sweep(fig3.with_settings({"r2": str(r2)}), "ankle_angle", ANGLES))
+    curves = [(f"r2 = {r2:g} m", sweep(fig3.with_settings({"r2": str(r2)}, source="settings"), "ankle_angle", ANGLES))
               for r2 in (0.12, 0.16, 0.2, 0.22)]
     sigma_curves(out / "fig3.png", ANGLES, curves, xlabel=XLABEL, flexion_axis=True,
                  title="Fig. 3: shock against ankle angle for several r2 (no motors)")
     print(f"fig3: sigma_max at 90 deg for r2 = 0.2: {curves[2][1][np.argmin(abs(ANGLES - 90))]:.3e}")
 
     fig5 = load("fig5")
-    base = sweep(fig5.with_settings({"ankle_rotor_inertia": "0"}), "ankle_angle", ANGLES)
+    base = sweep(fig5.with_settings({"ankle_rotor_inertia": "0"}, source="settings"), "ankle_angle", ANGLES)
     for joint in ("ankle", "knee"):
         curves = [("no motor (ideal leg)", base)]
         for n in (10, 15, 20):
             settings = {"ankle_rotor_inertia": "0", f"{joint}_rotor_inertia": "1e-4", f"{joint}_gear": str(n)}
-            y = sweep(fig5.with_settings(settings), "ankle_angle", ANGLES)
+            y = sweep(fig5.with_settings(settings, source="settings"), "ankle_angle", ANGLES)
             curves.append((f"{joint} motor, 1e-4 kg m², gear {n}:1", y))
             above = y - base
             cut = crossings(ANGLES, above)

@@ -11,11 +11,11 @@ import sys
 import time
 from pathlib import Path
 
-from legopt.solve.evaluate import evaluate
+from legopt.solving.evaluate import evaluate
 from legopt.output.export import export
 from legopt.problem.problem import ProblemError
-from legopt.problem.schema import bundled_names, load
-from legopt.solve.solution import solve
+from legopt import bundled_names, load
+from legopt.solving.solution import solve
 
 
 def loadable(name: str):

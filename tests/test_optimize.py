@@ -9,10 +9,11 @@ import pytest
 from scipy.optimize import minimize
 
 from legopt.checks.jointspace import joint_space_shock_matrix
-from legopt.solve.nlp import transcribe
-from legopt.problem.schema import load, parse
+from legopt.solving.nlp import transcribe
+from legopt import load
+from legopt.problem.schema import parse
 from legopt.core.shock import reported_block
-from legopt.solve.solution import solve
+from legopt.solving.solution import solve
 
 
 def legopt(*args, cwd):
@@ -127,7 +128,7 @@ def test_nlp_gradients_and_hessians_against_finite_differences(name, rng):
     tr = transcribe(load(name))
     S = tr.solver
     grad_f, jac_g, hess_l = S.get_function("nlp_grad_f"), S.get_function("nlp_jac_g"), S.get_function("nlp_hess_l")
-    nlp = tr.functions["nlp"]
+    nlp = tr.nlp
     for _ in range(3):
         z = rng.uniform(0.1, 0.9, tr.n_free)
         ts = tr.t_scale(z)
@@ -192,7 +193,7 @@ def test_a_solve_that_runs_out_of_iterations_is_failed_not_solved():
 def test_a_bound_that_does_not_hold_on_the_independent_route_is_not_called_solved(monkeypatch):
     """A start whose bound t is below the verified σ_max² (a solver claiming more than is true, as
     IPOPT's default 1e-8 relaxation of every limit once allowed here) must not count as converged."""
-    import legopt.solve.solution as S
+    import legopt.solving.solution as S
     from dataclasses import replace
     real = S.run_start
     monkeypatch.setattr(S, "run_start", lambda tr, z0, index=0: (lambda st: replace(st, t=0.9 * st.t))(real(tr, z0, index)))
@@ -203,7 +204,7 @@ def test_a_bound_that_does_not_hold_on_the_independent_route_is_not_called_solve
 
 @pytest.mark.parametrize("name", ["geared-knee", "quadruped-3d"])
 def test_own_problems_solve_and_improve_on_their_start(name):
-    from legopt.solve.evaluate import evaluate
+    from legopt.solving.evaluate import evaluate
     problem = load(name)
     sol = solve(problem, starts=2)
     assert sol.status == "solved"
@@ -223,8 +224,8 @@ def test_geared_knee_optimum_gear_is_interior_and_beats_no_gear():
     sol = solve(problem, starts=2)
     n = sol.values["knee_gear"]
     assert -30 < n < 30 and "knee_gear" not in sol.verification.at_bounds
-    ungeared = problem.with_settings({"knee_gear": "0", "r2": str(sol.values["r2"])})
-    from legopt.solve.evaluate import evaluate
+    ungeared = problem.with_settings({"knee_gear": "0", "r2": str(sol.values["r2"])}, source="settings")
+    from legopt.solving.evaluate import evaluate
     assert sol.sigma_max < evaluate(ungeared).sigma_max
 
 
@@ -237,7 +238,7 @@ def test_solving_from_the_optimum_converges_and_is_not_called_infeasible():
 
 
 def test_ipopt_claiming_infeasible_with_nothing_violated_is_failed_not_infeasible(monkeypatch):
-    import legopt.solve.solution as S
+    import legopt.solving.solution as S
     real = S.run_start
 
     def lying(tr, z0, index=0):

@@ -2,11 +2,12 @@
 import numpy as np
 import pytest
 
-from legopt.solve.evaluate import evaluate
+from legopt.solving.evaluate import evaluate
 from legopt.core.leg import Body, compose
-from legopt.problem.schema import load, parse
+from legopt import load
+from legopt.problem.schema import parse
 from legopt.core.shock import transmission
-from legopt.solve.solution import solve
+from legopt.solving.solution import solve
 
 
 def P(text, name="t"):
@@ -18,12 +19,12 @@ def test_a_point_mass_part_equals_the_composite_link_by_the_parallel_axis_theore
     """knee-extension's dead weight beyond the knee is the bare leg with a heavier, longer-reaching
     lower leg: m2' = m2 + m, a2' = (m2 a2 + m e)/m2', r2'² = (m2 (r2² + (a2 − a2')²) + m (e − a2')²)/m2'."""
     dm, ext, angle = 0.37, 0.05, 84.0
-    with_part = load("knee-extension").with_settings({"dead_mass": str(dm), "extension": str(ext), "ankle_angle": str(angle)})
+    with_part = load("knee-extension").with_settings({"dead_mass": str(dm), "extension": str(ext), "ankle_angle": str(angle)}, source="settings")
     m2, a2, r2, L2, e = 4.0, 0.25, 0.16, 0.41, 0.41 + ext
     M = m2 + dm
     A = (m2 * a2 + dm * e) / M
     R2 = float(np.sqrt((m2 * (r2**2 + (a2 - A) ** 2) + dm * (e - A) ** 2) / M))
-    bare = load("fig3").with_settings({"m2": str(M), "a2": repr(A), "b2": repr(L2 - A), "r2": repr(R2), "ankle_angle": str(angle)})
+    bare = load("fig3").with_settings({"m2": str(M), "a2": repr(A), "b2": repr(L2 - A), "r2": repr(R2), "ankle_angle": str(angle)}, source="settings")
     np.testing.assert_allclose(evaluate(with_part).scenarios[0].R, evaluate(bare).scenarios[0].R, atol=1e-14)
 
 
@@ -112,7 +113,7 @@ scenarios:
                                                      {"ankle_angle": 90.0, "r2": 0.2}]
     ev = evaluate(problem)
     assert ev.scenarios[2].sigma_max < 1e-12 and ev.sigma_max == max(s.sigma_max for s in ev.scenarios)
-    merged = problem.with_settings({"ankle_angle": "90"})
+    merged = problem.with_settings({"ankle_angle": "90"}, source="settings")
     assert [dict(s) for s in merged.scenarios] == [{"r2": 0.18}, {"r2": 0.2}]
 
 
@@ -126,11 +127,11 @@ def test_two_link_ideal_design_transmits_nothing():
     r1, r2 = float(np.sqrt(0.14 * 0.06)), float(np.sqrt(0.08 * 0.12))
     problem = P(f"leg: {{template: two-link}}\nparameters: {{r1: {r1!r}, r2: {r2!r}}}\n")
     assert evaluate(problem).sigma_max < 1e-12
-    assert evaluate(problem.with_settings({"knee_angle": "80"})).sigma_max > 1e-3
+    assert evaluate(problem.with_settings({"knee_angle": "80"}, source="settings")).sigma_max > 1e-3
 
 
 def test_per_scenario_constraints_are_labelled_alike_in_the_nlp_and_the_verification():
-    from legopt.solve.nlp import transcribe
+    from legopt.solving.nlp import transcribe
     problem = P("""
 leg:
   template: three-link

@@ -16,9 +16,10 @@ import pytest
 import yaml
 
 from legopt.output import export as export_mod
+from legopt.output import files as files_mod
 from legopt.output.report import fmt, fmt_sigma
-from legopt.problem.schema import load
-from legopt.solve.solution import solve, verify
+from legopt import load
+from legopt.solving.solution import solve, verify
 
 
 def legopt(*args, cwd):
@@ -179,7 +180,7 @@ def previous(tmp_path):
     out = tmp_path / "o"
     first = solve(load("knee-extension"))
     export_mod.export(first, out)
-    second = solve(load("knee-extension").with_settings({"m1": "1.9"}))
+    second = solve(load("knee-extension").with_settings({"m1": "1.9"}, source="settings"))
     return out, _snapshot(out), second
 
 
@@ -204,7 +205,7 @@ def test_a_failure_while_moving_files_in_rolls_back(previous, monkeypatch):
         if len(calls) == len(export_mod.FILES) + 3:      # all old files set aside, three new ones in
             raise OSError("simulated failure between files")
         return real(src, dst)
-    monkeypatch.setattr(export_mod.os, "replace", flaky)
+    monkeypatch.setattr(files_mod.os, "replace", flaky)
     with pytest.raises(OSError):
         export_mod.export(second, out)
     assert _snapshot(out) == before

@@ -5,8 +5,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from legopt.solve.evaluate import shock_function
-from legopt.problem.schema import load
+from legopt.solving.evaluate import shock_function
+from legopt import load
 from legopt.core.shock import shock_matrix, sigma_max, sigma_max_squared, transmission
 from legopt.legs.templates import THREE_LINK
 from legopt.checks.random_legs import random_leg
@@ -97,9 +97,9 @@ def test_derivative_of_sigma_max_squared_on_random_3d_chains(rng):
 
 
 def test_sweep_uses_the_same_numbers_as_evaluate():
-    from legopt.solve.evaluate import evaluate, sweep
+    from legopt.solving.evaluate import evaluate, sweep
     problem = load("fig5")
     xs = np.array([60.0, 85.0, 110.0])
     got = sweep(problem, "ankle_angle", xs)
-    want = [evaluate(problem.with_settings({"ankle_angle": str(x)})).sigma_max for x in xs]
+    want = [evaluate(problem.with_settings({"ankle_angle": str(x)}, source="settings")).sigma_max for x in xs]
     np.testing.assert_allclose(got, want, rtol=1e-12)

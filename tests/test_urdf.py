@@ -14,11 +14,12 @@ import pytest
 import pinocchio  # noqa: F401  (the urdf extra; a missing install is an error here, not a skip)
 
 from legopt.core.leg import LegError
-from legopt.problem.schema import load
+from legopt import load
 from legopt.core.shock import shock_matrix
-from legopt.solve.solution import solve
+from legopt.solving.solution import solve
 from legopt.legs.templates import Part
-from legopt.legs.urdf import UrdfLeg, pinocchio_shock_matrix, robot_data_root, urdf_template
+from legopt.checks.pinocchio import pinocchio_shock_matrix
+from legopt.legs.urdf import UrdfLeg, robot_data_root, urdf_template
 
 ROBOTS = {   # urdf, base link, foot, stance feet
     "solo12": ("solo12.urdf", "base_link", "FL_FOOT", ("FR_FOOT", "HL_FOOT", "HR_FOOT")),
@@ -39,7 +40,7 @@ def test_robot_data_is_found_on_the_installed_package():
 def test_recursion_agrees_with_pinocchio(robot, stance, rng):
     urdf, base, foot, feet = ROBOTS[robot]
     t = urdf_template(UrdfLeg(urdf, base, foot, feet if stance else ()))
-    r = t.model
+    r = t.robot
     names = [r.model.names[j] for j in r.chain]
     for trial in range(3):
         angles = {n: rng.uniform(-0.7, 0.7) for n in r.revolute}
@@ -66,7 +67,7 @@ def test_named_robot_problems_agree_with_pinocchio(name):
     env = problem.environment()
     leg = problem.leg(env)
     assert not leg.planar
-    robot = problem.template.model
+    robot = problem.template.robot
     angles = {n: np.radians(env[f"q_{n}"]) for n in robot.revolute}
     np.testing.assert_allclose(shock_matrix(leg), pinocchio_shock_matrix(robot, angles), atol=1e-9)
 
@@ -77,8 +78,8 @@ def test_named_problems_have_the_stated_configuration_and_contacts():
         assert flight.values[f"q_{n}_HFE"] == pytest.approx(np.degrees(0.8))
         assert flight.values[f"q_{n}_KFE"] == pytest.approx(np.degrees(-1.6))
         assert flight.values[f"q_{n}_HAA"] == 0.0
-    assert stance.template.model.spec.stance == ("FR_FOOT", "HL_FOOT", "HR_FOOT")
-    assert flight.template.model.spec.stance == ()
+    assert stance.template.robot.spec.stance == ("FR_FOOT", "HL_FOOT", "HR_FOOT")
+    assert flight.template.robot.spec.stance == ()
     go = load("go1-stance")
     assert go.values["q_RR_calf_joint"] == pytest.approx(np.degrees(-1.6))
     assert all(v == 0.0 for k, v in load("anymal-c-stance").values.items() if k.startswith("q_"))
@@ -98,10 +99,10 @@ def test_redesign_of_a_real_leg_is_verified_and_agrees_with_pinocchio():
     problem = load("solo12-redesign")
     sol = solve(problem, starts=2)
     assert sol.status == "solved"
-    from legopt.solve.evaluate import evaluate
+    from legopt.solving.evaluate import evaluate
     assert sol.sigma_max < 0.9 * evaluate(problem).sigma_max
     assert sol.verification.route_gap < 1e-10
-    robot, v = problem.template.model, sol.values
+    robot, v = problem.template.robot, sol.values
     for k in range(len(problem.scenarios)):       # every design change, applied to Pinocchio's own model
         env = problem.environment(v, k)
         angles = {n: np.radians(env[f"q_{n}"]) for n in robot.revolute}
@@ -148,7 +149,7 @@ def _toy(tmp_path, hip_type="revolute", thigh_inertial=INERTIAL):
 def test_a_toy_urdf_leg_works_and_matches_pinocchio(tmp_path):
     t = urdf_template(UrdfLeg(_toy(tmp_path), "body", "foot"))
     p = {s.name: s.default for s in t.params} | {"q_hip": 0.3, "q_knee": -0.6}
-    np.testing.assert_allclose(shock_matrix(t.build(p)), pinocchio_shock_matrix(t.model, {"hip": 0.3, "knee": -0.6}), atol=1e-12)
+    np.testing.assert_allclose(shock_matrix(t.build(p)), pinocchio_shock_matrix(t, {"hip": 0.3, "knee": -0.6}), atol=1e-12)
 
 
 @pytest.mark.parametrize("kwargs, spec, message", [
@@ -183,7 +184,7 @@ def test_urdf_problem_errors_reach_the_cli_as_one_line(tmp_path):
 
 
 def test_sweeping_a_joint_angle_of_a_urdf_leg_is_numeric(tmp_path):
-    from legopt.solve.evaluate import sweep
+    from legopt.solving.evaluate import sweep
     problem = load("solo12-stance")
     xs = np.array([-100.0, -91.6732, -80.0])
     got = sweep(problem, "q_FL_KFE", xs)

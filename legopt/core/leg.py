@@ -80,6 +80,16 @@ class Rotor:
         return Rotor(self.body.transformed(E, t), E @ self.axis, E @ self.point + t, self.gear)
 
 
+def rotor_about(J: Scalar, gear: Scalar, axis: Array, point: Array) -> Rotor | None:
+    """A massless rotor of axial inertia ``J`` spinning about unit ``axis`` through ``point`` (a joint
+    centre), ``gear`` times the joint's rate.  A numerically zero inertia means no rotor (case 1); a
+    symbolic one is always modelled, since its value is not known yet."""
+    if not ops.is_casadi(J) and float(J) == 0.0:
+        return None
+    u = ops.column(axis)
+    return Rotor(Body(0.0, point, J * (u @ u.T)), u, point, gear)
+
+
 @dataclass(frozen=True)
 class Joint:
     """A revolute joint turning about unit ``axis`` through ``point``; optionally geared to a rotor."""

@@ -116,9 +116,15 @@ def transmission(leg: Leg) -> Array:
     return reported_block(shock_matrix(leg), leg.planar)
 
 
+def singular_values(R: Array) -> np.ndarray:
+    """The singular values of a numeric R, largest first (numpy SVD); on a stack of matrices
+    (…, m, m), those of each."""
+    return np.linalg.svd(ops.to_numpy(R), compute_uv=False)
+
+
 def sigma_max(R: Array) -> float:
-    """The largest singular value of a numeric R (numpy SVD): the worst-case shock ratio."""
-    return float(np.linalg.svd(ops.to_numpy(R), compute_uv=False)[0])
+    """The largest singular value of a numeric R: the worst-case shock ratio."""
+    return float(singular_values(R)[0])
 
 
 def sigma_max_squared(R: Array) -> Array:

@@ -4,97 +4,16 @@ angles), which is all the problem layer needs to validate and convert.
 """
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from legopt.core import ops
-from legopt.core.leg import Body, FreeTorso, Joint, Leg, LegError, Rotor, compose
+from legopt.core.leg import Body, FreeTorso, Joint, Leg, LegError, rotor_about
 from legopt.core.ops import Array, Scalar
-
-EZ = np.array([[0.0], [0.0], [1.0]])
-
-
-@dataclass(frozen=True)
-class ParamSpec:
-    """One template parameter.  ``low``/``high`` are physical limits in user units; ``open_low``
-    makes the lower limit strict (a mass must be > 0, a rotor inertia may be 0)."""
-
-    name: str
-    default: float
-    unit: str
-    doc: str
-    low: float | None = None
-    high: float | None = None
-    open_low: bool = False
-    open_high: bool = False
-
-    @property
-    def to_si(self) -> float:
-        return math.pi / 180.0 if self.unit == "deg" else 1.0
-
-    def violation(self, value: float) -> str | None:
-        """Why ``value`` (user units) is not physical, or None."""
-        if not math.isfinite(value):
-            return "must be a finite number"
-        if self.low is not None and (value < self.low or (self.open_low and value == self.low)):
-            return f"must be {'>' if self.open_low else '>='} {self.low:g} {self.unit}".rstrip()
-        if self.high is not None and (value > self.high or (self.open_high and value == self.high)):
-            return f"must be {'<' if self.open_high else '<='} {self.high:g} {self.unit}".rstrip()
-        return None
-
-
-@dataclass(frozen=True)
-class Part:
-    """A part rigidly fixed to a template link, in the link's frame (along, across, normal) [m]:
-    a point mass at ``at``, a uniform thin rod from ``at`` to ``to``, or a body of radius of
-    gyration ``radius`` (isotropic) centred at ``at``."""
-
-    kind: str
-    mass: Scalar
-    at: tuple[Scalar, Scalar, Scalar]
-    to: tuple[Scalar, Scalar, Scalar] | None = None
-    radius: Scalar = 0.0
-
-
-@dataclass(frozen=True)
-class LinkFrame:
-    """A link's frame in the world: origin and the columns along, across and normal."""
-
-    origin: Array
-    axes: Array
-
-    def point(self, local) -> Array:
-        return self.origin + self.axes @ ops.column(local)
-
-
-def part_body(part: Part, frame: LinkFrame) -> Body:
-    """The world-frame rigid body of one part."""
-    at = frame.point(part.at)
-    if part.kind == "point":
-        return Body(part.mass, at, np.zeros((3, 3)))
-    if part.kind == "body":
-        return Body(part.mass, at, (part.mass * part.radius * part.radius) * np.eye(3))
-    if part.kind == "rod":
-        d = frame.point(part.to) - at
-        return Body(part.mass, at + 0.5 * d, (part.mass / 12.0) * (ops.scalar(d.T @ d) * np.eye(3) - d @ d.T))
-    raise LegError(f"part: unknown kind {part.kind!r}; known: point, rod, body")
-
-
-def with_parts(body: Body, frame: LinkFrame, parts) -> Body:
-    """A link's own body composed with the parts fixed to it."""
-    return compose([body, *(part_body(p, frame) for p in parts)]) if parts else body
-
-
-def planar_frame(origin, toward) -> LinkFrame:
-    """The frame of a link in the x–y plane: along runs from ``origin`` to ``toward``, normal is z."""
-    o, t = ops.column(origin), ops.column(toward)
-    d = t - o
-    along = d / ops.sqrt(ops.scalar(d.T @ d))
-    across = ops.block([[-along[1, 0]], [along[0, 0]], [0.0]])
-    return LinkFrame(o, ops.block([[along, across, EZ]]))
+from legopt.legs.params import ParamSpec
+from legopt.legs.parts import EZ, LinkFrame, Part, planar_frame, with_parts
 
 
 Build = Callable[[Mapping[str, Scalar], Mapping[str, tuple[Part, ...]]], Leg]
@@ -112,8 +31,7 @@ class Template:
     links: tuple[str, ...] = ()
     angle: str = ""                 # the landing angle that reports sweep by default
     extents: Mapping[str, float] = field(default_factory=dict)   # fixed link lengths: parts must lie within
-    model: object = None            # the parsed source (a URDF robot), when there is one
-    numeric: frozenset[str] = frozenset()   # parameters that must be numbers (never CasADi symbols)
+    numeric_only: frozenset[str] = frozenset()   # parameters ``build`` needs as numbers, never CasADi symbols
 
     def spec(self, name: str) -> ParamSpec:
         for p in self.params:
@@ -141,14 +59,6 @@ def thin_rod(m: Scalar, start: Array, length: Scalar, direction: np.ndarray) -> 
     u = direction.reshape(3, 1) / np.linalg.norm(direction)
     com = start + (length / 2.0) * u
     return Body(m, com, (m * length * length / 12.0) * (np.eye(3) - u @ u.T))
-
-
-def axial_rotor(J: Scalar, gear: Scalar, point) -> Rotor | None:
-    """A massless rotor of axial inertia J spinning about z through ``point`` (a joint centre).
-    Numerically zero inertia means no rotor (case 1); a symbolic one is always modelled."""
-    if not ops.is_casadi(J) and float(J) == 0.0:
-        return None
-    return Rotor(Body(0.0, point, J * (EZ @ EZ.T)), EZ, point, gear)
 
 
 def planar_triangle(L1: Scalar, L2: Scalar, theta: Scalar, what: str) -> tuple[Array, Array]:
@@ -180,8 +90,8 @@ def planar_pair(p: Mapping[str, Scalar], parts: Mapping[str, tuple[Part, ...]], 
     j_top, j_mid = joints
     return Leg(
         torso=FreeTorso(with_parts(torso(top, f0), f0, parts.get(links[2]))),
-        joints=(Joint(EZ, top, axial_rotor(p[f"{j_top}_rotor_inertia"], p[f"{j_top}_gear"], top), j_top),
-                Joint(EZ, mid, axial_rotor(p[f"{j_mid}_rotor_inertia"], p[f"{j_mid}_gear"], mid), j_mid)),
+        joints=(Joint(EZ, top, rotor_about(p[f"{j_top}_rotor_inertia"], p[f"{j_top}_gear"], EZ, top), j_top),
+                Joint(EZ, mid, rotor_about(p[f"{j_mid}_rotor_inertia"], p[f"{j_mid}_gear"], EZ, mid), j_mid)),
         bodies=(with_parts(seg2, f2, parts.get(links[1])), with_parts(seg1, f1, parts.get(links[0]))),
         P=P,
         Q=top,
@@ -307,10 +217,7 @@ def _quadruped_3d(p: Mapping[str, Scalar], parts: Mapping[str, tuple[Part, ...]]
         return Body(m, frame.point([a, 0.0, 0.0]), (m * r * r) * np.eye(3))
 
     def rotor(name, axis, point):
-        J = p[f"{name}_rotor_inertia"]
-        if not ops.is_casadi(J) and float(J) == 0.0:
-            return None
-        return Rotor(Body(0.0, point, J * (axis @ axis.T)), axis, point, p[f"{name}_gear"])
+        return rotor_about(p[f"{name}_rotor_inertia"], p[f"{name}_gear"], axis, point)
 
     return Leg(
         torso=FreeTorso(with_parts(torso, torso_f, parts.get("torso"))),

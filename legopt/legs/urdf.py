@@ -6,8 +6,8 @@ with the named stance feet in point contact) is folded into the torso's articula
 (5).  Pinocchio parses the URDF (fixed joints merged into their parents) and gives the kinematics at
 each configuration, numerically; legopt then builds the leg's bodies in the world frame (the base
 frame at impact) so that design parameters — added parts, rotor inertias and gear ratios, mass
-scales — may be CasADi symbols.  ``pinocchio_shock_matrix`` is the independent joint-space route
-through Pinocchio's ``crba`` and frame Jacobians that the tests hold the recursion to.
+scales — may be CasADi symbols.  The independent route through Pinocchio's ``crba`` lives in
+``legopt.checks.pinocchio``.
 """
 from __future__ import annotations
 
@@ -21,8 +21,10 @@ from pathlib import Path
 import numpy as np
 
 from legopt.core import ops
-from legopt.core.leg import Body, ConstrainedTorso, Joint, Leg, LegError, Rotor
-from legopt.legs.templates import LinkFrame, ParamSpec, Part, Template, with_parts
+from legopt.core.leg import Body, ConstrainedTorso, Joint, Leg, LegError, rotor_about
+from legopt.legs.params import ParamSpec
+from legopt.legs.parts import LinkFrame, Part, with_parts
+from legopt.legs.templates import Template
 
 REVOLUTE = ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned",
             "JointModelRUBX", "JointModelRUBY", "JointModelRUBZ", "JointModelRevoluteUnboundedUnaligned")
@@ -202,6 +204,14 @@ class Kinematics:
         return LinkFrame(a.reshape(3, 1), np.column_stack([along, across, np.cross(along, across)]))
 
 
+@dataclass(frozen=True)
+class UrdfTemplate(Template):
+    """A template whose leg comes from a parsed URDF; ``robot`` is that parse, for the routes that
+    check legopt against Pinocchio (``legopt.checks.pinocchio``) and for exports."""
+
+    robot: Robot | None = None
+
+
 def _angle_specs(robot: Robot, config: Mapping[str, float]) -> list[ParamSpec]:
     return [ParamSpec(f"q_{n}", math.degrees(config.get(n, 0.0)), "deg", f"joint {n} angle at impact", low=-360.0, high=360.0)
             for n in robot.revolute]
@@ -245,12 +255,8 @@ def urdf_template(spec: UrdfLeg, *, relative_to: Path | None = None) -> Template
             mass, com, Ic = k.inertias[i]
             s = p[f"{link}_mass_scale"]
             body = Body(s * mass, com, s * Ic)
-            J = p[f"{n}_rotor_inertia"]
             u = k.axes[i].reshape(3, 1)
-            rotor = None
-            if ops.is_casadi(J) or float(J) != 0.0:
-                rotor = Rotor(Body(0.0, k.points[i], J * (u @ u.T)), u, k.points[i], p[f"{n}_gear"])
-            joints.append(Joint(u, k.points[i], rotor, n))
+            joints.append(Joint(u, k.points[i], rotor_about(p[f"{n}_rotor_inertia"], p[f"{n}_gear"], u, k.points[i]), n))
             bodies.append(with_parts(body, k.link_frame(i), parts.get(link)))
         torso = ConstrainedTorso(k.H_rest, k.J_rest, k.K_rest)
         return Leg(torso, tuple(joints), tuple(bodies), k.P, k.Q, planar=False)
@@ -260,57 +266,6 @@ def urdf_template(spec: UrdfLeg, *, relative_to: Path | None = None) -> Template
     doc = (f"{robot.path.name}: leg {' → '.join(m.names[j] for j in robot.chain)} to foot {spec.foot!r}, torso "
            f"{spec.base!r} free-flying" + (f", stance feet {', '.join(spec.stance)}" if spec.stance else ", no other foot in contact")
            + ".  Links for parts (frame: origin the link's joint, along → the next joint or the foot): " + ", ".join(robot.links))
-    return Template(name=f"urdf {robot.path.name}", doc=doc, params=tuple(params), build=build,
-                    links=robot.links, angle=f"q_{m.names[robot.chain[-1]]}", extents=extents, model=robot,
-                    numeric=frozenset(f"q_{n}" for n in robot.revolute))
-
-
-def pinocchio_shock_matrix(robot: Robot, angles: Mapping[str, float], *, mass_scale: Mapping[str, float] | None = None,
-                           rotors: Mapping[str, tuple[float, float]] | None = None,
-                           point_masses: Mapping[str, list[tuple[float, np.ndarray]]] | None = None) -> np.ndarray:
-    """The independent route through Pinocchio: R = J_Q H⁻¹ J_Pᵀ (J_P H⁻¹ J_Pᵀ)⁻¹ on the whole robot,
-    H from ``crba`` (plus each rotor's own kinetic energy from Pinocchio's joint Jacobians), J_P, J_Q
-    from frame Jacobians, and the stance feet's constraints through the null space of their Jacobians.
-    Design changes are applied to a copy of the Pinocchio model: ``mass_scale`` by link, ``rotors``
-    by joint name (inertia, gear), ``point_masses`` by link (mass, position in the world frame)."""
-    pin, m0 = robot.pin, robot.model
-    m = m0.copy() if hasattr(m0, "copy") else pin.Model(m0)
-    q = robot.q(angles)
-    d = m.createData()
-    pin.forwardKinematics(m, d, q)
-    for j, link in zip(robot.chain, robot.links):
-        I = m.inertias[j]
-        s = (mass_scale or {}).get(link, 1.0)
-        I = pin.Inertia(s * I.mass, I.lever, s * I.inertia)
-        for mass, x in (point_masses or {}).get(link, []):
-            local = d.oMi[j].actInv(np.asarray(x, float))
-            I = I + pin.Inertia(mass, local, np.zeros((3, 3)))
-        m.inertias[j] = I
-    d = m.createData()
-    H = np.array(pin.crba(m, d, q))
-    H = np.triu(H) + np.triu(H, 1).T
-    pin.forwardKinematics(m, d, q)
-    pin.updateFramePlacements(m, d)
-    pin.computeJointJacobians(m, d, q)
-    for name, (Jr, n) in (rotors or {}).items():
-        j = m.getJointId(name)
-        parent = m.parents[j]
-        u = np.array(d.oMi[j].rotation) @ np.array(d.joints[j].S).ravel()[3:6]
-        Jw = np.array(pin.getJointJacobian(m, d, parent, pin.LOCAL_WORLD_ALIGNED))[3:6] if parent > 0 else np.zeros((3, m.nv))
-        row = u @ Jw
-        row[m.joints[j].idx_v] += n                # the rotor spins at u·ω_parent + n q̇ about its axis
-        H += Jr * np.outer(row, row)
-    JP = np.array(pin.getFrameJacobian(m, d, robot._frame(robot.spec.foot, "foot"), pin.LOCAL_WORLD_ALIGNED))[0:3]
-    Jb = np.array(pin.getJointJacobian(m, d, 1, pin.LOCAL_WORLD_ALIGNED))
-    Qw = np.array(d.oMi[1].act(np.array(robot.spec.Q, float)))
-    r = Qw - np.array(d.oMi[1].translation)
-    JQ = Jb[0:3] + np.cross(Jb[3:6].T, r).T       # v_Q = v_base + ω × (Q − base origin)
-    if robot.stance:
-        K = np.vstack([np.array(pin.getFrameJacobian(m, d, f, pin.LOCAL_WORLD_ALIGNED))[0:3] for f in robot.stance])
-        _, sv, Vt = np.linalg.svd(K)
-        G = Vt[int(np.sum(sv > 1e-10 * sv[0])):].T
-    else:
-        G = np.eye(m.nv)
-    Hg, JPg, JQg = G.T @ H @ G, JP @ G, JQ @ G
-    X = np.linalg.solve(Hg, JPg.T)
-    return JQg @ X @ np.linalg.inv(JPg @ X)
+    return UrdfTemplate(name=f"urdf {robot.path.name}", doc=doc, params=tuple(params), build=build,
+                        links=robot.links, angle=f"q_{m.names[robot.chain[-1]]}", extents=extents,
+                        numeric_only=frozenset(f"q_{n}" for n in robot.revolute), robot=robot)

@@ -32,7 +32,9 @@ from legopt.core import ops
 from legopt.problem.expr import Constraint, Expression
 from legopt.core.leg import Leg, LegError
 from legopt.core.ops import Scalar
-from legopt.legs.templates import ParamSpec, Part, Template
+from legopt.legs.params import ParamSpec
+from legopt.legs.parts import Part
+from legopt.legs.templates import Template
 
 NO_VALUE = object()   # for errors where there is no value to show
 BUILTINS = ("leg_mass",)   # names a constraint may use that the built leg provides
@@ -110,6 +112,16 @@ class Problem:
     def scenario_names(self) -> tuple[str, ...]:
         return tuple(sorted({k for s in self.scenarios for k in s}))
 
+    def needs_numbers(self, names) -> bool:
+        """True if any of ``names`` is a parameter the leg must be built with as a number, never a
+        CasADi symbol (a URDF leg's joint angles: Pinocchio evaluates its kinematics)."""
+        return bool(set(names) & self.template.numeric_only)
+
+    def check_value(self, key: str, value: float, source: str) -> None:
+        """A value given for parameter ``key`` must be physical if the template defines it."""
+        if key in self.template.names:
+            check_physical(self.template.spec(key), value, source, key)
+
     # -- numbers or symbols ------------------------------------------------------------------------
     def environment(self, overrides: Mapping[str, Scalar] | None = None, scenario: int = 0) -> dict[str, Scalar]:
         """Every parameter and derived quantity (user units) for one scenario: the problem's values,
@@ -163,9 +175,10 @@ class Problem:
         return {"leg_mass": sum((b.mass for b in leg.bodies[1:]), leg.bodies[0].mass)}
 
     # -- edits -------------------------------------------------------------------------------------
-    def with_settings(self, settings: Mapping[str, str], *, source: str = "--set") -> "Problem":
-        """``--set KEY=VALUE`` overrides: each named parameter becomes fixed at that value, for every
-        scenario (scenarios that then coincide are merged)."""
+    def with_settings(self, settings: Mapping[str, object], *, source: str) -> "Problem":
+        """Each named parameter fixed at the given value (a number, or its text), for every scenario
+        (scenarios that then coincide are merged); ``source`` names where the settings came from in
+        error messages."""
         values = dict(self.values)
         fixed = set()
         for key, text in settings.items():
@@ -178,8 +191,7 @@ class Problem:
                 raise ProblemError(source, key, text, "is not a number") from None
             if not math.isfinite(value):
                 raise ProblemError(source, key, text, "must be finite")
-            if key in self.template.names:
-                check_physical(self.template.spec(key), value, source, key)
+            self.check_value(key, value, source)
             values[key] = value
             fixed.add(key)
         scenarios = []

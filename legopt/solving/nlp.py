@@ -21,7 +21,8 @@ Built once per problem (``transcribe``) and reused for every start.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
@@ -47,9 +48,60 @@ class ConstraintRow:
     kind: str            # 'bound' | 'constraint' | 'physical'
 
 
-@dataclass
+@dataclass(frozen=True)
+class ScenarioContext:
+    """What a row of g may depend on in one scenario: every parameter (``env``), the leg's built-in
+    quantities with them (``full``), the reported R, and the NLP's τ and t_s."""
+
+    env: dict
+    full: dict
+    R: ca.SX
+    tau: ca.SX
+    ts: ca.SX
+
+
+@dataclass(frozen=True)
+class RowGroup:
+    """One kind of row of g, declared once: its value in a scenario (one or more rows), the scenarios
+    whose value enters g, its label in scenario k, its limits and its kind."""
+
+    value: Callable[[ScenarioContext], list]
+    scenarios: tuple[int, ...]
+    label: Callable[[int], str]
+    lbg: float
+    ubg: float
+    kind: str
+
+
+def row_groups(problem: Problem) -> list[RowGroup]:
+    """Every row of g, in the order they are emitted: the eigenvalue bound, the problem's constraints,
+    the physical limits of expression-defined template parameters, and parts within their links."""
+    K = tuple(range(len(problem.scenarios)))
+    groups = [RowGroup(lambda c: principal_minors(c.tau * ca.SX.eye(c.R.shape[0]) - (c.R.T @ c.R) / c.ts), K,
+                       lambda k: f"eigenvalue bound, scenario {k + 1}", 0.0, np.inf, "bound")]
+    for con in problem.constraints:
+        groups.append(RowGroup(lambda c, con=con: [con.g(c.full)], tuple(problem.constraint_scenarios(con)),
+                               lambda k, con=con: problem.constraint_label(con, k),
+                               0.0 if con.equality else -np.inf, 0.0, "constraint"))
+    exprs = {name for name, _ in problem.expressions}
+    for spec in (sp for sp in problem.template.params if sp.name in exprs):
+        lo, hi = spec.nlp_interval()
+        groups.append(RowGroup(lambda c, spec=spec: [c.env[spec.name]], K,
+                               lambda k, spec=spec: f"{spec.name} ({spec.doc}) within its physical range", lo, hi, "physical"))
+    lengths = problem.template.extents
+    for ps in (ps for ps in problem.parts if ps.link in lengths):
+        L = lengths[ps.link]
+        groups.append(RowGroup(lambda c, ps=ps: [ps.at[0](c.env)], (0,),
+                               lambda k, ps=ps, L=L: f"part on {ps.link} within the link (0 to {L:.4g} m)", 0.0, L, "physical"))
+    return groups
+
+
+@dataclass(frozen=True)
 class Transcription:
-    """The NLP of one problem, with the index bookkeeping to go between parameters and w."""
+    """The NLP of one problem, with the index bookkeeping to go between parameters and w.
+
+    ``R_all`` maps z to every scenario's reported R side by side (m × K·m); ``nlp`` maps (w, t_s) to
+    the objective and g as IPOPT sees them."""
 
     problem: Problem
     solver: ca.Function
@@ -57,8 +109,9 @@ class Transcription:
     m: int                                   # size of each R block (2 planar, 3 spatial)
     lbw: np.ndarray
     ubw: np.ndarray
-    rows: list[ConstraintRow]
-    functions: dict[str, ca.Function] = field(default_factory=dict)
+    rows: tuple[ConstraintRow, ...]
+    R_all: ca.Function
+    nlp: ca.Function
 
     def z_of(self, values: dict[str, float]) -> np.ndarray:
         out = []
@@ -72,7 +125,7 @@ class Transcription:
 
     def t_scale(self, z: np.ndarray) -> float:
         """t_s for a start: strictly above its worst λmax, so τ = 1 is an interior point of the bound."""
-        Rs = np.asarray(self.functions["R"](z))
+        Rs = np.asarray(self.R_all(z))
         Rs = [Rs[:, k * self.m:(k + 1) * self.m] for k in range(Rs.shape[1] // self.m)]
         return 1.2 * max(float(np.linalg.eigvalsh(R.T @ R)[-1]) for R in Rs) + 1e-4
 
@@ -90,76 +143,54 @@ def principal_minors(S: ca.SX) -> list[ca.SX]:
     return out
 
 
-def _scenario_outputs(problem: Problem, z: ca.SX, tau: ca.SX, ts: ca.SX, overrides: dict, k: int):
-    """One scenario's rows of g, in SX: the eigenvalue-bound minors, every constraint's g and every
-    expression-defined template parameter's value; and its R."""
+def _scenario_outputs(problem: Problem, groups: list[RowGroup], z: ca.SX, tau: ca.SX, ts: ca.SX, overrides: dict, k: int):
+    """One scenario's rows of g in SX, group by group (with each group's row count), and its R."""
     x = {p.name: p.low + (p.high - p.low) * z[i] for i, p in enumerate(problem.free)}
     env = problem.environment(x | overrides, k)
     leg = problem.leg(env)
     R = shock.transmission(leg)
-    full = env | Problem.leg_quantities(leg)
-    exprs = {name for name, _ in problem.expressions}
-    rows = principal_minors(tau * ca.SX.eye(R.shape[0]) - (R.T @ R) / ts)
-    rows += [c.g(full) for c in problem.constraints]
-    rows += [env[sp.name] for sp in problem.template.params if sp.name in exprs]
-    rows += [ps.at[0](env) for ps in problem.parts if ps.link in problem.template.extents]
-    return ca.vertcat(*rows), R
+    ctx = ScenarioContext(env, env | Problem.leg_quantities(leg), R, tau, ts)
+    values = [grp.value(ctx) for grp in groups]
+    return ca.vertcat(*[v for vs in values for v in vs]), [len(vs) for vs in values], R
+
+
+def _scenario_matrix(problem: Problem, groups: list[RowGroup], z, tau, ts, Z, TAU, TS):
+    """Every scenario's rows of g as the columns of one MX matrix, the row count of each group, and
+    the function z → every scenario's R.
+
+    One SX function of (z, τ, t_s, scenario values) is mapped over the scenarios in an MX graph, so K
+    scenarios cost one symbolic build and one derivative generation (measured at K = 200: 0.02 s,
+    against 1.7 s with K inlined SX copies).  Scenarios that set parameters the leg needs as numbers
+    (a URDF leg's joint angles) get one SX function each instead."""
+    K, names = len(problem.scenarios), problem.scenario_names()
+    if K == 1 or not problem.needs_numbers(names):
+        sv = ca.SX.sym("s", len(names))
+        rows_k, sizes, R = _scenario_outputs(problem, groups, z, tau, ts, {nm: sv[i] for i, nm in enumerate(names)}, 0)
+        S = ca.DM([[sc.get(nm, problem.values[nm]) for sc in problem.scenarios] for nm in names]) if names else ca.DM(0, K)
+        Gmat = ca.Function("scenario_rows", [z, tau, ts, sv], [rows_k]).map(K)(Z, TAU, TS, S)
+        FR = ca.Function("scenario_R", [z, sv], [R]).map(K)
+        return Gmat, sizes, ca.Function("R_all", [z], [FR(z, S)]), R.shape[0]
+    cols, Rcols = [], []
+    for k in range(K):
+        rows_k, sizes, R = _scenario_outputs(problem, groups, z, tau, ts, {}, k)
+        cols.append(ca.Function(f"scenario_rows_{k}", [z, tau, ts], [rows_k])(Z, TAU, TS))
+        Rcols.append(R)
+    return ca.horzcat(*cols), sizes, ca.Function("R_all", [z], [ca.horzcat(*Rcols)]), R.shape[0]
 
 
 def transcribe(problem: Problem, *, ipopt: dict | None = None) -> Transcription:
-    """Build the NLP and its IPOPT solver once.
-
-    One SX function of (z, τ, t_s, scenario values) gives a scenario's rows of g; it is mapped over the
-    scenarios in an MX graph, so K scenarios cost one symbolic build and one derivative generation
-    (measured at K = 200: 0.02 s, against 1.7 s with K inlined SX copies).  Scenarios that set
-    numeric-only parameters (a URDF leg's joint angles) get one SX function each instead."""
-    free, K = problem.free, len(problem.scenarios)
-    n = len(free)
+    """Build the NLP and its IPOPT solver once (see the module's docstring for the formulation)."""
+    n = len(problem.free)
     z, tau, ts = ca.SX.sym("z", n), ca.SX.sym("tau"), ca.SX.sym("t_s")
-    names = problem.scenario_names()
     Z, TAU, TS = ca.MX.sym("z", n), ca.MX.sym("tau"), ca.MX.sym("t_s")
-    if K == 1 or not set(names) & problem.template.numeric:
-        sv = ca.SX.sym("s", len(names))
-        rows_k, R = _scenario_outputs(problem, z, tau, ts, {nm: sv[i] for i, nm in enumerate(names)}, 0)
-        S = ca.DM([[sc.get(nm, problem.values[nm]) for sc in problem.scenarios] for nm in names]) if names else ca.DM(0, K)
-        Fg = ca.Function("scenario_rows", [z, tau, ts, sv], [rows_k]).map(K)
-        Gmat = Fg(Z, TAU, TS, S)
-        FR = ca.Function("scenario_R", [z, sv], [R]).map(K)
-        R_all = ca.Function("R_all", [z], [FR(z, S)])
-    else:
-        cols, Rcols = [], []
-        for k in range(K):
-            rows_k, R = _scenario_outputs(problem, z, tau, ts, {}, k)
-            cols.append(ca.Function(f"scenario_rows_{k}", [z, tau, ts], [rows_k])(Z, TAU, TS))
-            Rcols.append(R)
-        Gmat = ca.horzcat(*cols)
-        R_all = ca.Function("R_all", [z], [ca.horzcat(*Rcols)])
-    m = R.shape[0]
-    n_min = 2 ** m - 1
-    g, rows = [], []
-    for k in range(K):
-        g.append(Gmat[0:n_min, k])
-        rows += [ConstraintRow(f"eigenvalue bound, scenario {k + 1}", 0.0, np.inf, "bound")] * n_min
-    r = n_min
-    for c in problem.constraints:
-        for k in problem.constraint_scenarios(c):
-            g.append(Gmat[r, k])
-            rows.append(ConstraintRow(problem.constraint_label(c, k), 0.0 if c.equality else -np.inf, 0.0, "constraint"))
-        r += 1
-    exprs = {name for name, _ in problem.expressions}
-    for spec in (sp for sp in problem.template.params if sp.name in exprs):
-        lo = -np.inf if spec.low is None else spec.low + (1e-9 if spec.open_low else 0.0)
-        hi = np.inf if spec.high is None else spec.high - (1e-9 if spec.open_high else 0.0)
-        for k in range(K):
-            g.append(Gmat[r, k])
-            rows.append(ConstraintRow(f"{spec.name} ({spec.doc}) within its physical range", lo, hi, "physical"))
-        r += 1
-    lengths = problem.template.extents
-    for ps in (ps for ps in problem.parts if ps.link in lengths):
-        g.append(Gmat[r, 0])
-        rows.append(ConstraintRow(f"part on {ps.link} within the link (0 to {lengths[ps.link]:.4g} m)",
-                                  0.0, lengths[ps.link], "physical"))
-        r += 1
+    groups = row_groups(problem)
+    Gmat, sizes, R_all, m = _scenario_matrix(problem, groups, z, tau, ts, Z, TAU, TS)
+    g, rows, offset = [], [], 0
+    for grp, size in zip(groups, sizes):
+        for k in grp.scenarios:
+            g.append(Gmat[offset:offset + size, k])
+            rows += [ConstraintRow(grp.label(k), grp.lbg, grp.ubg, grp.kind)] * size
+        offset += size
     w = ca.vertcat(Z, TAU)
     G = ca.vertcat(*g)
     nlp = {"x": w, "p": TS, "f": TAU, "g": G}
@@ -167,10 +198,8 @@ def transcribe(problem: Problem, *, ipopt: dict | None = None) -> Transcription:
     solver = ca.nlpsol("legopt", "ipopt", nlp, opts)
     lbw = np.concatenate([np.zeros(n), [-np.inf]])     # τ ≥ λmax / t_s ≥ 0 follows from the minors
     ubw = np.concatenate([np.ones(n), [np.inf]])
-    tr = Transcription(problem, solver, n, m, lbw, ubw, rows)
-    tr.functions["R"] = R_all
-    tr.functions["nlp"] = ca.Function("nlp", [w, TS], [TAU, G], ["w", "t_s"], ["f", "g"])
-    return tr
+    return Transcription(problem, solver, n, m, lbw, ubw, tuple(rows), R_all,
+                         ca.Function("nlp", [w, TS], [TAU, G], ["w", "t_s"], ["f", "g"]))
 
 
 @dataclass(frozen=True)

@@ -52,7 +52,7 @@ class Evaluation:
 
 
 def scenario_result(problem: Problem, R: np.ndarray, k: int) -> ScenarioResult:
-    return ScenarioResult(dict(problem.scenarios[k]), R, np.linalg.svd(R, compute_uv=False))
+    return ScenarioResult(dict(problem.scenarios[k]), R, shock.singular_values(R))
 
 
 def evaluate(problem: Problem, values: dict[str, float] | None = None) -> Evaluation:
@@ -93,30 +93,26 @@ def batch_R(problem: Problem, names: tuple[str, ...], X: np.ndarray, scenario: i
     return Rs.reshape(k, N, k).transpose(1, 0, 2)     # casadi stacks the batch column-wise
 
 
-def sweep(problem: Problem, key: str, values: np.ndarray) -> np.ndarray:
-    """The worst-case σ_max over the problem's scenarios at each value of ``key`` (user units)."""
-    return path_sweep(problem, (key,), np.asarray(values, float)[None, :])
+def sweep(problem: Problem, key: str, values: np.ndarray, *, source: str = "sweep") -> np.ndarray:
+    """The worst-case σ_max over the problem's scenarios at each value of ``key`` (user units);
+    ``source`` names where the sweep was asked for, in error messages."""
+    return path_sweep(problem, (key,), np.asarray(values, float)[None, :], source=source)
 
 
-def path_sweep(problem: Problem, keys: tuple[str, ...], X: np.ndarray) -> np.ndarray:
+def path_sweep(problem: Problem, keys: tuple[str, ...], X: np.ndarray, *, source: str = "sweep") -> np.ndarray:
     """The worst-case σ_max over the scenarios at each column of X, the values of ``keys`` (user
     units) along a path; one mapped call per scenario."""
     for i, key in enumerate(keys):
         if key not in problem.parameter_names:
-            raise ProblemError("--over", key, NO_VALUE, f"unknown parameter; known: {', '.join(problem.parameter_names)}")
-        if key in problem.template.names:
-            spec = problem.template.spec(key)
-            for v in X[i]:
-                why = spec.violation(float(v))
-                if why:
-                    raise ProblemError("--over", key, float(v), f"{spec.doc} {why}")
+            raise ProblemError(source, key, NO_VALUE, f"unknown parameter; known: {', '.join(problem.parameter_names)}")
+        for v in X[i]:
+            problem.check_value(key, float(v), source)
     worst = np.zeros(X.shape[1])
-    numeric = any(k in problem.template.numeric for k in keys)     # e.g. URDF joint angles: Pinocchio's kinematics
     for k in range(len(problem.scenarios)):
-        if numeric:
+        if problem.needs_numbers(keys):
             Rs = np.array([shock.transmission(problem.leg(problem.environment(dict(zip(keys, X[:, i])), k)))
                            for i in range(X.shape[1])], dtype=float)
         else:
             Rs = batch_R(problem, tuple(keys), X, k)
-        worst = np.maximum(worst, np.linalg.svd(Rs, compute_uv=False)[:, 0])
+        worst = np.maximum(worst, shock.singular_values(Rs)[:, 0])
     return worst

@@ -5,12 +5,13 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
 from legopt.core import shock
 from legopt.checks.jointspace import joint_space_shock_matrix
-from legopt.solve.nlp import Start, Transcription, run_start, start_points, transcribe
+from legopt.solving.nlp import Start, Transcription, run_start, start_points, transcribe
 from legopt.problem.problem import Problem
 
 CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
@@ -72,7 +73,7 @@ def verify(problem: Problem, values: dict[str, float]) -> Verification:
         Rr = np.asarray(shock.transmission(leg), dtype=float)
         gap = max(gap, float(np.abs(Rr - Rj).max()))
         Rs.append(Rj)
-        sig.append(float(np.linalg.svd(Rj, compute_uv=False)[0]))
+        sig.append(shock.sigma_max(Rj))
         full = env | Problem.leg_quantities(leg)
         for c in problem.constraints:
             if k in problem.constraint_scenarios(c):
@@ -105,7 +106,28 @@ class Solution:
         when the bound is tight; at a zero optimum it is IPOPT's tolerance on t."""
         return self.best.t - self.sigma_max ** 2
 
+    @cached_property
+    def baseline(self) -> Verification:
+        """The same verification at the problem's own starting values, for comparison."""
+        return verify(self.problem, {f.name: f.init for f in self.problem.free})
+
+    @property
+    def planar(self) -> bool:
+        """True if R is reported as its in-plane 2×2 block."""
+        return self.verification.R[0].shape == (2, 2)
+
+    @property
+    def solver_bound(self) -> float:
+        """√t: the solver's own bound on the worst σ_max."""
+        return float(np.sqrt(max(self.best.t, 0.0)))
+
+    @property
+    def converged_count(self) -> int:
+        return int(sum(self.converged))
+
     def parameters(self) -> dict[str, float]:
+        """Every parameter and derived quantity at the optimum (user units; the first scenario's
+        value of a scenario parameter)."""
         env = self.problem.environment(self.values, 0)
         return {n: float(env[n]) for n in self.problem.units if n in env}
 
@@ -115,15 +137,15 @@ class Solution:
             "problem": p.name, "status": self.status, "ipopt_status": self.best.ipopt_status,
             "iterations": self.best.iterations, "solve_seconds": self.best.seconds,
             "build_seconds": self.build_seconds, "sigma_max": self.sigma_max,
-            "solver_t": self.best.t, "solver_bound": float(np.sqrt(max(self.best.t, 0.0))),
+            "solver_t": self.best.t, "solver_bound": self.solver_bound,
             "bound_gap": self.bound_gap,
-            "route_gap": v.route_gap, "planar": v.R[0].shape == (2, 2),
+            "route_gap": v.route_gap, "planar": self.planar,
             "scenarios": [{"settings": dict(s), "sigma_max": sig, "R": R.tolist()}
                           for s, sig, R in zip(p.scenarios, v.sigma, v.R)],
             "parameters": self.parameters(), "free": [f.name for f in p.free],
             "units": {n: p.unit(n) for n in p.units},
             "constraints": [c.as_json() for c in v.constraints], "at_bounds": list(v.at_bounds),
-            "starts": {"requested": len(self.starts), "converged": int(sum(self.converged)),
+            "starts": {"requested": len(self.starts), "converged": self.converged_count,
                        "runs": [{"ipopt_status": s.ipopt_status, "iterations": s.iterations,
                                  "seconds": s.seconds, "sigma_bound": float(np.sqrt(max(s.t, 0.0)))}
                                 for s in self.starts]},

@@ -1,0 +1,47 @@
+"""A leg parameter's contract: default, unit and physical limits in user units (degrees for angles).
+
+The one place where a physical limit is interpreted: ``violation`` says why a number is not
+physical, ``nlp_interval`` gives the same limits as the closed interval an NLP can impose.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+OPEN_MARGIN = 1e-9     # how far inside a strict limit (a mass > 0) an NLP keeps the parameter, user units
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One template parameter.  ``low``/``high`` are physical limits in user units; ``open_low``
+    makes the lower limit strict (a mass must be > 0, a rotor inertia may be 0)."""
+
+    name: str
+    default: float
+    unit: str
+    doc: str
+    low: float | None = None
+    high: float | None = None
+    open_low: bool = False
+    open_high: bool = False
+
+    @property
+    def to_si(self) -> float:
+        return math.pi / 180.0 if self.unit == "deg" else 1.0
+
+    def violation(self, value: float) -> str | None:
+        """Why ``value`` (user units) is not physical, or None."""
+        if not math.isfinite(value):
+            return "must be a finite number"
+        if self.low is not None and (value < self.low or (self.open_low and value == self.low)):
+            return f"must be {'>' if self.open_low else '>='} {self.low:g} {self.unit}".rstrip()
+        if self.high is not None and (value > self.high or (self.open_high and value == self.high)):
+            return f"must be {'<' if self.open_high else '<='} {self.high:g} {self.unit}".rstrip()
+        return None
+
+    def nlp_interval(self) -> tuple[float, float]:
+        """The physical limits as a closed interval [lo, hi] (±inf where unlimited), strict limits
+        moved inside by ``OPEN_MARGIN``."""
+        lo = -math.inf if self.low is None else self.low + (OPEN_MARGIN if self.open_low else 0.0)
+        hi = math.inf if self.high is None else self.high - (OPEN_MARGIN if self.open_high else 0.0)
+        return lo, hi
