@@ -35,8 +35,16 @@ def _settings(pairs: Sequence[str], flag: str = "--set") -> dict[str, str]:
 
 
 def _with_set(problem, args):
-    """``--set KEY=VALUE`` overrides, applied last."""
-    return problem.with_settings(_settings(args.set), source="--set")
+    """``--set KEY=VALUE`` overrides, applied last; setting a scenario parameter says what it replaces."""
+    settings = _settings(args.set)
+    for key, text in settings.items():
+        old = problem.scenario_values(key)
+        if old:
+            unit = f" {problem.unit(key)}" if problem.unit(key) else ""
+            shown = ", ".join(f"{v:g}" for v in old)
+            print(f"legopt: note: --set {key}={text} replaces the scenarios' value{'s' if len(old) > 1 else ''} "
+                  f"of {key} ({shown}{unit}) for every scenario", file=sys.stderr)
+    return problem.with_settings(settings, source="--set")
 
 
 def _param_set(path: str, problem):
@@ -52,7 +60,7 @@ def _evaluated_problem(args):
     then ``--set``."""
     problem = legopt.load(args.problem)
     if getattr(args, "params", None):
-        problem = problem.with_settings(_param_set(args.params, problem).values, source=args.params)
+        problem = _param_set(args.params, problem).fixed(problem)
     return _with_set(problem, args)
 
 
@@ -60,7 +68,7 @@ def _solved_problem(args):
     """solve: the problem, its free parameters starting from ``--init``, then ``--set``."""
     problem = legopt.load(args.problem)
     if args.init:
-        problem = problem.with_values(_param_set(args.init, problem).values)
+        problem = _param_set(args.init, problem).start(problem)
     return _with_set(problem, args)
 
 

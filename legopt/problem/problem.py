@@ -203,6 +203,29 @@ class Problem:
                        expressions=tuple((n, e) for n, e in self.expressions if n not in fixed),
                        scenarios=tuple(scenarios))
 
+    def with_scenarios(self, rows: list[Mapping[str, float]], *, source: str) -> "Problem":
+        """The same problem landing in the scenarios ``rows`` (each a mapping of fixed parameters to
+        values, user units) instead of its own."""
+        free = {p.name for p in self.free}
+        scenarios = []
+        for i, row in enumerate(rows):
+            for key, value in row.items():
+                if key not in self.parameter_names:
+                    raise ProblemError(source, f"scenarios.{key}[{i}]", value, "unknown parameter")
+                if key in free:
+                    raise ProblemError(source, f"scenarios.{key}[{i}]", value, "is a free parameter; a scenario can only set fixed ones")
+                if not math.isfinite(float(value)):
+                    raise ProblemError(source, f"scenarios.{key}[{i}]", value, "must be finite")
+                self.check_value(key, float(value), source)
+            scenarios.append(MappingProxyType({k: float(v) for k, v in row.items()}))
+        if not scenarios:
+            raise ProblemError(source, "scenarios", NO_VALUE, "must name at least one scenario")
+        return replace(self, scenarios=tuple(scenarios))
+
+    def scenario_values(self, name: str) -> tuple[float, ...]:
+        """The values the scenarios give parameter ``name`` (empty if none of them sets it)."""
+        return tuple(s[name] for s in self.scenarios if name in s)
+
     def with_values(self, values: Mapping[str, float]) -> "Problem":
         """The same problem with new starting values for free parameters (e.g. a reloaded optimum)."""
         free = tuple(replace(p, init=min(max(float(values.get(p.name, p.init)), p.low), p.high)) for p in self.free)
