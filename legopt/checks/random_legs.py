@@ -5,7 +5,7 @@ import numpy as np
 
 from legopt.checks.jointspace import Limb, constrained_torso
 from legopt.core.leg import Body, FreeTorso, GivenTorso, Joint, Leg, Rotor
-from legopt.core.shock import null_space
+from legopt.checks.jointspace import null_space_qr
 
 
 def random_unit(rng: np.random.Generator) -> np.ndarray:
@@ -61,7 +61,7 @@ def random_leg(rng: np.random.Generator, n: int, *, torso: str = "free", rotors:
                 js, bs, tip = random_chain(rng, 3, rng.normal(scale=0.3, size=3), rotors=rotors)
                 limbs.append(Limb(js, bs, tip, in_contact=True))
             t = constrained_torso(tb, tuple(limbs))
-            if np.linalg.svd(t.J @ null_space(t.K), compute_uv=False)[-1] > 1e-2:
+            if np.linalg.svd(t.J @ null_space_qr(t.K), compute_uv=False)[-1] > 1e-2:
                 break
     else:
         raise ValueError(f"random_leg: torso must be 'free', 'given' or 'constrained', not {torso!r}")

@@ -68,23 +68,13 @@ def draw_figures(sol: Solution, base: Verification, folder: Path) -> dict[str, s
     return captions
 
 
-def build(sol: Solution, base: Verification, captions: dict[str, str]) -> Report:
-    p, v = sol.problem, sol.verification
-    start = {f.name: f.init for f in p.free}
-    env0, env1 = p.environment(start, 0), p.environment(sol.values, 0)
+def _parameter_table(sol: Solution) -> Table:
+    p = sol.problem
+    env0 = p.environment({f.name: f.init for f in p.free}, 0)
+    env1 = p.environment(sol.values, 0)
     free = {f.name: f for f in p.free}
     exprs = {n for n, _ in p.expressions}
     scen = set(p.scenario_names())
-
-    summary = (f"{p.description} Template `{p.template.name}`; {len(p.free)} free parameters, "
-               f"{len(p.scenarios)} landing scenario{'s' if len(p.scenarios) > 1 else ''}, "
-               f"{len(p.constraints)} constraint{'s' if len(p.constraints) != 1 else ''}. The objective is the worst "
-               f"case over the scenarios of σ_max, the largest singular value of R "
-               f"({'its in-plane 2×2 block' if sol.planar else 'the full 3×3 R'}), v_Q = R v_P.")
-    verdict = (f"**Status: {sol.status}.** Worst-case shock {fmt_sigma(base.sigma_max)} at the baseline, "
-               f"{fmt_sigma(v.sigma_max)} at the optimum"
-               + (f" ({fmt(100 * (1 - v.sigma_max / base.sigma_max))} % less)." if base.sigma_max > 0 else "."))
-
     rows = []
     for n in p.parameter_names + tuple(sorted(p.derived)):
         if n not in env1:
@@ -94,12 +84,12 @@ def build(sol: Solution, base: Verification, captions: dict[str, str]) -> Report
                 "scenario" if n in scen else "expression" if n in exprs else "derived" if n in p.derived else "fixed")
         change = "" if a == b else f"{b - a:+.6g}" + (f" ({100 * (b - a) / a:+.3g} %)" if a != 0 else "")
         rows.append([n, p.unit(n), fmt(a), fmt(b), change, role])
-    params = Table(["parameter", "unit", "baseline", "optimum", "change", "role"], rows)
+    return Table(["parameter", "unit", "baseline", "optimum", "change", "role"], rows)
 
-    shock = Table(["scenario", "baseline σ_max", "optimum σ_max"],
-                  [[_scenario_label(p, k), fmt_sigma(base.sigma[k]), fmt_sigma(v.sigma[k])] for k in range(len(p.scenarios))]
-                  + [["worst case", fmt_sigma(base.sigma_max), fmt_sigma(v.sigma_max)]])
-    verification = Table(["check", "value"], [
+
+def _verification_table(sol: Solution) -> Table:
+    v = sol.verification
+    return Table(["check", "value"], [
         ["σ_max, independent joint-space route + numpy SVD", fmt_sigma(v.sigma_max)],
         ["solver bound √t", fmt_sigma(sol.solver_bound)],
         ["t − σ_max² (gap to the solver's bound)", f"{sol.bound_gap:.2e}"],
@@ -109,25 +99,44 @@ def build(sol: Solution, base: Verification, captions: dict[str, str]) -> Report
         ["solve wall time", f"{sol.best.seconds * 1000:.1f} ms (NLP built in {sol.build_seconds * 1000:.1f} ms)"],
         ["starts converged", f"{sol.converged_count} of {len(sol.starts)}"],
     ])
-    cons_rows = []
+
+
+def _constraint_table(sol: Solution, base: Verification) -> Table:
+    p, v = sol.problem, sol.verification
+    rows = []
     bcons = {c.label: c for c in base.constraints}
     for c in v.constraints:
         state = "active" if c.active else ("satisfied" if c.satisfied else "VIOLATED")
         b = bcons.get(c.label)
-        cons_rows.append([c.label, fmt(b.lhs) if b else "", fmt(c.lhs), ("= " if c.equality else "≤ ") + fmt(c.rhs), state])
+        rows.append([c.label, fmt(b.lhs) if b else "", fmt(c.lhs), ("= " if c.equality else "≤ ") + fmt(c.rhs), state])
     for f in p.free:
-        x = sol.values[f.name]
         state = "active (at a bound)" if f.name in v.at_bounds else "inside"
-        cons_rows.append([f"{fmt(f.low)} ≤ {f.name} ≤ {fmt(f.high)}", fmt(f.init), fmt(x), f"[{fmt(f.low)}, {fmt(f.high)}]", state])
-    constraints = Table(["constraint", "baseline", "optimum", "limit", "at the optimum"], cons_rows)
+        rows.append([f"{fmt(f.low)} ≤ {f.name} ≤ {fmt(f.high)}", fmt(f.init), fmt(sol.values[f.name]),
+                     f"[{fmt(f.low)}, {fmt(f.high)}]", state])
+    return Table(["constraint", "baseline", "optimum", "limit", "at the optimum"], rows)
 
+
+def build(sol: Solution, base: Verification, captions: dict[str, str]) -> Report:
+    """The report's sections, from a solution, its baseline verification and the figures' captions."""
+    p, v = sol.problem, sol.verification
+    summary = (f"{p.description} Template `{p.template.name}`; {len(p.free)} free parameters, "
+               f"{len(p.scenarios)} landing scenario{'s' if len(p.scenarios) > 1 else ''}, "
+               f"{len(p.constraints)} constraint{'s' if len(p.constraints) != 1 else ''}. The objective is the worst "
+               f"case over the scenarios of σ_max, the largest singular value of R "
+               f"({'its in-plane 2×2 block' if sol.planar else 'the full 3×3 R'}), v_Q = R v_P.")
+    verdict = (f"**Status: {sol.status}.** Worst-case shock {fmt_sigma(base.sigma_max)} at the baseline, "
+               f"{fmt_sigma(v.sigma_max)} at the optimum"
+               + (f" ({fmt(100 * (1 - v.sigma_max / base.sigma_max))} % less)." if base.sigma_max > 0 else "."))
+    shock = Table(["scenario", "baseline σ_max", "optimum σ_max"],
+                  [[_scenario_label(p, k), fmt_sigma(base.sigma[k]), fmt_sigma(v.sigma[k])] for k in range(len(p.scenarios))]
+                  + [["worst case", fmt_sigma(base.sigma_max), fmt_sigma(v.sigma_max)]])
     figs = [Figure(name, captions[name]) for name in FIGURES.values() if name in captions]
     return Report(f"legopt design report: {p.name}", [
         Section("The problem", [summary, verdict]),
-        Section("Baseline and optimum", [params]),
+        Section("Baseline and optimum", [_parameter_table(sol)]),
         Section("Worst-case shock", [shock]),
-        Section("Verification", [verification]),
-        Section("Constraints", [constraints]),
+        Section("Verification", [_verification_table(sol)]),
+        Section("Constraints", [_constraint_table(sol, base)]),
         Section("Figures", figs),
         Section("Provenance", [f"Problem file `{p.source}`, solved by legopt with IPOPT (CasADi). "
                                f"`params.yaml` beside this report reloads the optimum: "

@@ -1,0 +1,30 @@
+"""The README's Python snippet runs as written, in a fresh folder."""
+import re
+from pathlib import Path
+
+README = Path(__file__).resolve().parent.parent / "README.md"
+
+
+def python_blocks(section: str) -> list[str]:
+    text = README.read_text(encoding="utf-8")
+    body = text.split(f"## {section}\n", 1)[1].split("\n## ", 1)[0]
+    return re.findall(r"```python\n(.*?)```", body, flags=re.S)
+
+
+def test_the_python_api_snippet_runs_as_written(tmp_path, monkeypatch, capsys):
+    blocks = python_blocks("Python API")
+    assert len(blocks) == 1
+    monkeypatch.chdir(tmp_path)
+    exec(compile(blocks[0], "README.md", "exec"), {})
+    out = capsys.readouterr().out
+    assert out.startswith("solved ")
+    assert (tmp_path / "out" / "robust-landing" / "report.html").is_file()
+
+
+def test_help_lists_the_public_api():
+    import pydoc
+
+    import legopt
+    text = pydoc.render_doc(legopt, renderer=pydoc.plaintext)
+    for name in ("load", "evaluate", "sweep", "batch_R", "solve", "export", "read_params"):
+        assert f"\n    {name}(" in text, name
