@@ -4,7 +4,7 @@ R = J_Q H⁻¹ J_Pᵀ (J_P H⁻¹ J_Pᵀ)⁻¹ with H, J_P, J_Q reduced to the n
 
 The generalised velocity is q̇ = [q̇_rest; q̇_1 … q̇_n]: the torso's coordinates (its spatial velocity
 ``[ω0; v0]`` for a free or given torso, the rest of the robot's joint velocities for a constrained
-one) followed by the leg's joint rates.  H is assembled from each body's kinetic energy
+one, the rig's freedoms for a torso on a test rig) followed by the leg's joint rates.  H is assembled from each body's kinetic energy
 ½ m |v_c|² + ½ ωᵀ I_c ω through the Jacobians of its angular velocity and of its centre of mass —
 not from spatial inertias or the articulated-body recursion — and every rotor adds its own energy,
 spinning ``gear`` times the joint rate about its axis relative to its housing.  This module uses
@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from legopt.core.leg import Body, ConstrainedTorso, FreeTorso, GivenTorso, Leg
+from legopt.core.leg import Body, ConstrainedTorso, FreeTorso, GivenTorso, Leg, RigTorso
 
 
 def _vec(x) -> np.ndarray:
@@ -60,6 +60,10 @@ def _torso(leg: Leg, N: int) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
         J = np.hstack([t.J, np.zeros((6, N))])
         K = np.hstack([t.K, np.zeros((t.K.shape[0], N))])
         return r, H, J, K
+    if isinstance(t, RigTorso):               # the rig's d freedoms are the torso's coordinates
+        d = t.T.shape[1]
+        J = np.hstack([t.T, np.zeros((6, N))])
+        return d, body_energy_matrix(t.body, Frame(J[:3], J[3:])), J, np.zeros((0, d + N))
     J = np.hstack([np.eye(6), np.zeros((6, N))])
     frame = Frame(J[:3], J[3:])
     if isinstance(t, FreeTorso):
@@ -121,13 +125,19 @@ def joint_space_model(leg: Leg) -> JointSpaceModel:
     return JointSpaceModel(H=H + H_leg, JP=frames[-1].point(leg.P), JQ=frames[0].point(leg.Q), K=K)
 
 
-def joint_space_shock_matrix(leg: Leg) -> np.ndarray:
-    """R = J_Q H⁻¹ J_Pᵀ (J_P H⁻¹ J_Pᵀ)⁻¹, in the null space of the other limbs' contacts."""
+def joint_space_shock_matrix(leg: Leg, *, rows: int = 3) -> np.ndarray:
+    """R = J_Q H⁻¹ J_Pᵀ (J_P H⁻¹ J_Pᵀ)⁻¹, in the null space of the other limbs' contacts; ``rows`` = 2
+    takes the foot impulse and both velocities in the x–y plane (a planar leg's block, directly)."""
     m = joint_space_model(leg)
     G = null_space_qr(m.K)
-    H, JP, JQ = G.T @ m.H @ G, m.JP @ G, m.JQ @ G
+    H, JP, JQ = G.T @ m.H @ G, m.JP[:rows] @ G, m.JQ[:rows] @ G
     X = np.linalg.solve(H, JP.T)
     return JQ @ X @ np.linalg.inv(JP @ X)
+
+
+def joint_space_transmission(leg: Leg) -> np.ndarray:
+    """The reported block on the joint-space route: in the plane for a planar leg, else 3×3."""
+    return joint_space_shock_matrix(leg, rows=2 if leg.planar else 3)
 
 
 @dataclass(frozen=True)

@@ -52,7 +52,7 @@ def pinocchio_shock_matrix(robot: Robot | UrdfTemplate, angles: Mapping[str, flo
         row = u @ Jw
         row[m.joints[j].idx_v] += n                # the rotor spins at u·ω_parent + n q̇ about its axis
         H += Jr * np.outer(row, row)
-    JP = np.array(pin.getFrameJacobian(m, d, robot._frame(robot.spec.foot, "foot"), pin.LOCAL_WORLD_ALIGNED))[0:3]
+    JP = np.array(pin.getFrameJacobian(m, d, robot.frame_id(robot.spec.foot, "foot"), pin.LOCAL_WORLD_ALIGNED))[0:3]
     Jb = np.array(pin.getJointJacobian(m, d, 1, pin.LOCAL_WORLD_ALIGNED))
     Qw = np.array(d.oMi[1].act(np.array(robot.spec.Q, float)))
     r = Qw - np.array(d.oMi[1].translation)

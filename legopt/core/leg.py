@@ -160,7 +160,48 @@ class ConstrainedTorso:
         return ConstrainedTorso(self.H, spatial.motion_transform(E, t) @ self.J, self.K)
 
 
-Torso = Union[FreeTorso, GivenTorso, ConstrainedTorso]
+@dataclass(frozen=True)
+class RigTorso:
+    """The torso of a leg on a test rig: a rigid body whose spatial velocity is confined to the span of
+    the columns of ``T`` (6×d, d = 0…6, world frame, numeric): a rail (d = 1), a planar boom (d = 3),
+    clamped (d = 0).  Its mobility is Φ0 = T (Tᵀ I0 T)⁻¹ Tᵀ; it has no finite I0A when d < 6."""
+
+    body: Body
+    T: np.ndarray
+
+    def __post_init__(self) -> None:
+        T = np.asarray(self.T, float).reshape(6, -1) if np.size(self.T) else np.zeros((6, 0))
+        if T.shape[1] and np.linalg.matrix_rank(T) < T.shape[1]:
+            raise LegError(f"torso: the rig's {T.shape[1]} motion directions are not independent")
+        object.__setattr__(self, "T", T)
+
+    def transformed(self, E: np.ndarray, t: np.ndarray) -> "RigTorso":
+        return RigTorso(self.body.transformed(E, t), spatial.motion_transform(E, t) @ self.T)
+
+
+def rig_subspace(kind: str, axis: Array | None = None) -> np.ndarray:
+    """The motion subspace T (6×d, columns [ω; v]) of a test rig: ``'rail'``, translation along unit
+    ``axis``; ``'boom'``, planar motion (translation in the plane normal to ``axis`` and rotation about
+    it); ``'clamped'``, none; ``'free'``, all six."""
+    if kind == "clamped":
+        return np.zeros((6, 0))
+    if kind == "free":
+        return np.eye(6)
+    u = np.asarray(axis, float).reshape(3)
+    if not np.linalg.norm(u) > 1e-12:
+        raise LegError(f"torso: the {kind} axis {u.tolist()} has zero length")
+    u = u / np.linalg.norm(u)
+    if kind == "rail":
+        return np.concatenate([np.zeros(3), u]).reshape(6, 1)
+    if kind == "boom":
+        _, _, Vt = np.linalg.svd(u.reshape(1, 3))
+        a, b = Vt[1], Vt[2]                       # two unit vectors spanning the plane normal to u
+        return np.column_stack([np.concatenate([u, np.zeros(3)]), np.concatenate([np.zeros(3), a]),
+                                np.concatenate([np.zeros(3), b])])
+    raise LegError(f"torso: unknown rig {kind!r}; known: rail, boom, clamped, free")
+
+
+Torso = Union[FreeTorso, GivenTorso, ConstrainedTorso, RigTorso]
 
 
 @dataclass(frozen=True)

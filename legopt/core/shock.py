@@ -11,22 +11,15 @@ import numpy as np
 from legopt.core import ops
 
 from legopt.core import spatial
-from legopt.core.leg import ConstrainedTorso, FreeTorso, GivenTorso, Joint, Leg, LegError, Torso
+from legopt.core import mobility
+from legopt.core.leg import ConstrainedTorso, FreeTorso, GivenTorso, Joint, Leg, LegError, RigTorso, Torso
+from legopt.core.mobility import null_space
 from legopt.core.ops import Array
 
 
 class TorsoError(LegError):
-    """The torso's articulated inertia cannot be formed (eq. 5 needs six torso freedoms)."""
-
-
-def null_space(K: np.ndarray, *, tol: float = 1e-10) -> np.ndarray:
-    """A full-rank basis G of the null space of K (K G = 0), by SVD."""
-    N = K.shape[1]
-    if K.shape[0] == 0:
-        return np.eye(N)
-    _, sv, Vt = np.linalg.svd(K)
-    rank = int(np.sum(sv > tol * max(1.0, sv[0])))
-    return Vt[rank:].T
+    """The torso's articulated inertia cannot be formed (eq. 5 needs six torso freedoms); R is then
+    computed from the torso's mobility instead (``legopt.core.mobility``)."""
 
 
 def projected_inertia(H: np.ndarray, J: np.ndarray, K: np.ndarray) -> np.ndarray:
@@ -56,6 +49,8 @@ def torso_inertia(torso: Torso) -> Array:
         return ops.matrix(torso.IA)
     if isinstance(torso, ConstrainedTorso):
         return projected_inertia(torso.H, torso.J, torso.K)
+    if isinstance(torso, RigTorso):
+        raise TorsoError("torso: a torso on a rig is known by its mobility; it has no articulated inertia to form")
     raise TypeError(f"torso: unknown torso description {type(torso).__name__}")
 
 
@@ -89,31 +84,43 @@ def articulated_chain(leg: Leg) -> tuple[list[Array], list[Array]]:
     return IA, A
 
 
-def impulse_map(IA_n: Array, P: Array) -> Array:
-    """Eq. (12): B = (I_n^A)⁻¹ Pᵀ (P (I_n^A)⁻¹ Pᵀ)⁻¹, foot point velocity → foot spatial velocity."""
-    Pm = spatial.point_map(P)
+def impulse_map(IA_n: Array, P: Array, rows: int = 3) -> Array:
+    """Eq. (12): B = (I_n^A)⁻¹ Pᵀ (P (I_n^A)⁻¹ Pᵀ)⁻¹, foot point velocity → foot spatial velocity; with
+    ``rows`` = 2, for a foot point velocity in the x–y plane."""
+    Pm = spatial.point_map(P)[0:rows, :]
     Y = ops.solve(IA_n, Pm.T)
-    return Y @ ops.solve(Pm @ Y, ops.eye(3))
+    return Y @ ops.solve(Pm @ Y, ops.eye(rows))
 
 
-def shock_matrix(leg: Leg) -> Array:
-    """Eq. (16): R = Q A B with A = A_1 A_2 ⋯ A_n (eq. 13); 3×3, v_Q = R v_P."""
+def by_mobility(leg: Leg) -> bool:
+    """True if the torso is known by its mobility (held by other limbs or a rig), whose articulated
+    inertia may not exist: R then comes from ``legopt.core.mobility``."""
+    return isinstance(leg.torso, (ConstrainedTorso, RigTorso))
+
+
+def shock_matrix(leg: Leg, *, rows: int = 3) -> Array:
+    """Eq. (16): R = Q A B with A = A_1 A_2 ⋯ A_n (eq. 13); 3×3, v_Q = R v_P.  ``rows`` = 2 gives the
+    in-plane map (foot velocity and impulse in the x–y plane, Q's velocity in it).  A torso known by
+    its mobility goes through ``legopt.core.mobility`` (the same R where I0A exists)."""
+    if by_mobility(leg):
+        return mobility.shock_matrix(leg, planar=rows == 2)
     IA, A = articulated_chain(leg)
-    B = impulse_map(IA[-1], leg.P)
-    V = B
+    V = impulse_map(IA[-1], leg.P, rows)
     for Ai in reversed(A):            # v_0 = A_1 (A_2 (… A_n v_n)), eq. (14)
         V = Ai @ V
-    return spatial.point_map(leg.Q) @ V
+    return spatial.point_map(leg.Q)[0:rows, :] @ V
 
 
 def reported_block(R: Array, planar: bool) -> Array:
-    """The part of R that legopt reports: the in-plane (x, y) 2×2 block for a planar leg, else R."""
+    """The in-plane (x, y) 2×2 block of a 3×3 R for a planar leg, else R."""
     return R[0:2, 0:2] if planar else R
 
 
 def transmission(leg: Leg) -> Array:
-    """The reported shock matrix of a leg (2×2 in-plane block if ``leg.planar``, else 3×3)."""
-    return reported_block(shock_matrix(leg), leg.planar)
+    """The reported shock matrix of a leg: for a planar leg the in-plane map (2×2: foot impulse and
+    velocities in the x–y plane, equal to the in-plane block of R wherever in- and out-of-plane motion
+    decouple, as for every planar template), else the 3×3 R."""
+    return shock_matrix(leg, rows=2 if leg.planar else 3)
 
 
 def singular_values(R: Array) -> np.ndarray:

@@ -117,13 +117,14 @@ class Robot:
                 return f.name
         return self.model.names[j]
 
-    def _frame(self, name: str, what: str) -> int:
+    def frame_id(self, name: str, what: str) -> int:
+        """The Pinocchio frame id of ``name``; ``what`` says what the frame is for, in the error."""
         if not self.model.existFrame(name):
             raise LegError(f"urdf {self.path.name}: {what} frame {name!r} does not exist")
         return self.model.getFrameId(name)
 
     def _chain(self, foot: str, what: str) -> tuple[int, ...]:
-        f = self._frame(foot, what)
+        f = self.frame_id(foot, what)
         j = self.model.frames[f].parentJoint
         chain = [int(a) for a in self.model.supports[j] if a > 1]
         if j <= 1 or not chain:
@@ -135,7 +136,7 @@ class Robot:
         chain = self._chain(foot, "stance foot")
         if set(chain) & set(self.chain):
             raise LegError(f"urdf {self.path.name}: stance foot {foot!r} is on the leg itself")
-        return self._frame(foot, "stance foot")
+        return self.frame_id(foot, "stance foot")
 
     # -- kinematics at a configuration (numeric, cached) ------------------------------------------
     def q(self, angles: Mapping[str, float]) -> np.ndarray:
@@ -173,7 +174,7 @@ class Kinematics:
             self.R.append(np.array(M.rotation))
             I = m.inertias[j]
             self.inertias.append((float(I.mass), np.array(M.act(I.lever)), np.array(M.rotation) @ np.array(I.inertia) @ np.array(M.rotation).T))
-        self.P = np.array(d.oMf[robot._frame(robot.spec.foot, "foot")].translation)
+        self.P = np.array(d.oMf[robot.frame_id(robot.spec.foot, "foot")].translation)
         base = d.oMi[1]
         self.Q = np.array(base.act(np.array(robot.spec.Q, float)))
         # the rest of the robot: the model with the leg's inertias removed, leg coordinates dropped
@@ -196,11 +197,18 @@ class Kinematics:
 
     def link_frame(self, i: int) -> LinkFrame:
         """Link i's frame for parts: origin at its joint, along → the next joint (or P), across the
-        joint axis made normal to it."""
+        joint axis made normal to it.  A zero-length link (coincident joints, common in humanoid hips)
+        takes its joint's own frame for ``along``; where the axis is along it, ``across`` is the joint
+        frame's axis most nearly normal to it."""
         a, b = self.points[i], (self.points[i + 1] if i + 1 < len(self.points) else self.P)
-        along = (b - a) / np.linalg.norm(b - a)
+        E = self.R[i]
+        length = float(np.linalg.norm(b - a))
+        along = (b - a) / length if length > 1e-9 else E[:, 0]
         ax = self.axes[i] - along * (self.axes[i] @ along)
-        across = ax / np.linalg.norm(ax) if np.linalg.norm(ax) > 1e-9 else np.cross(along, [0.0, 0.0, 1.0])
+        if np.linalg.norm(ax) <= 1e-9:
+            c = E[:, int(np.argmin(np.abs(E.T @ along)))]
+            ax = c - along * (c @ along)
+        across = ax / np.linalg.norm(ax)
         return LinkFrame(a.reshape(3, 1), np.column_stack([along, across, np.cross(along, across)]))
 
 

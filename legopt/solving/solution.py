@@ -10,7 +10,7 @@ from functools import cached_property
 import numpy as np
 
 from legopt.core import shock
-from legopt.checks.jointspace import joint_space_shock_matrix
+from legopt.checks.jointspace import joint_space_transmission
 from legopt.solving.nlp import Start, Transcription, run_start, start_points, transcribe
 from legopt.problem.problem import Problem
 
@@ -69,7 +69,7 @@ def verify(problem: Problem, values: dict[str, float]) -> Verification:
     for k in range(len(problem.scenarios)):
         env = problem.environment(values, k)
         leg = problem.leg(env)
-        Rj = shock.reported_block(joint_space_shock_matrix(leg), leg.planar)
+        Rj = joint_space_transmission(leg)
         Rr = np.asarray(shock.transmission(leg), dtype=float)
         gap = max(gap, float(np.abs(Rr - Rj).max()))
         Rs.append(Rj)
