@@ -17,12 +17,14 @@ from legopt.legs.urdf import Robot, UrdfTemplate
 
 def pinocchio_shock_matrix(robot: Robot | UrdfTemplate, angles: Mapping[str, float], *, mass_scale: Mapping[str, float] | None = None,
                            rotors: Mapping[str, tuple[float, float]] | None = None,
-                           point_masses: Mapping[str, list[tuple[float, np.ndarray]]] | None = None) -> np.ndarray:
+                           point_masses: Mapping[str, list[tuple[float, np.ndarray]]] | None = None,
+                           rig: np.ndarray | None = None) -> np.ndarray:
     """The independent route through Pinocchio: R = J_Q H⁻¹ J_Pᵀ (J_P H⁻¹ J_Pᵀ)⁻¹ on the whole robot,
     H from ``crba`` (plus each rotor's own kinetic energy from Pinocchio's joint Jacobians), J_P, J_Q
     from frame Jacobians, and the stance feet's constraints through the null space of their Jacobians.
     ``robot`` is a URDF leg's template (``problem.template``) or its parsed robot.  Design changes are applied to a copy of the Pinocchio model: ``mass_scale`` by link, ``rotors``
-    by joint name (inertia, gear), ``point_masses`` by link (mass, position in the world frame)."""
+    by joint name (inertia, gear), ``point_masses`` by link (mass, position in the world frame); ``rig``
+    (6×d, [ω; v] in the base frame) confines the base's velocity to its span, as a test rig does."""
     if isinstance(robot, UrdfTemplate):
         robot = robot.robot
     pin, m0 = robot.pin, robot.model
@@ -57,11 +59,12 @@ def pinocchio_shock_matrix(robot: Robot | UrdfTemplate, angles: Mapping[str, flo
     Qw = np.array(d.oMi[1].act(np.array(robot.spec.Q, float)))
     r = Qw - np.array(d.oMi[1].translation)
     JQ = Jb[0:3] + np.cross(Jb[3:6].T, r).T       # v_Q = v_base + ω × (Q − base origin)
-    if robot.stance:
-        K = np.vstack([np.array(pin.getFrameJacobian(m, d, f, pin.LOCAL_WORLD_ALIGNED))[0:3] for f in robot.stance])
-        G = null_space_qr(K)
-    else:
-        G = np.eye(m.nv)
+    K = [np.array(pin.getFrameJacobian(m, d, f, pin.LOCAL_WORLD_ALIGNED))[0:3] for f in robot.stance]
+    if rig is not None:                          # the base's [ω; v] may only lie in span(rig)
+        T = np.asarray(rig, float).reshape(6, -1)
+        C = np.linalg.svd(np.hstack([T, np.zeros((6, 6 - T.shape[1]))]))[0][:, T.shape[1]:] if T.shape[1] else np.eye(6)
+        K.append(C.T @ np.vstack([Jb[3:6], Jb[0:3]]))
+    G = null_space_qr(np.vstack(K)) if K else np.eye(m.nv)
     Hg, JPg, JQg = G.T @ H @ G, JP @ G, JQ @ G
     X = np.linalg.solve(Hg, JPg.T)
     return JQg @ X @ np.linalg.inv(JPg @ X)

@@ -204,6 +204,20 @@ def rig_subspace(kind: str, axis: Array | None = None) -> np.ndarray:
 Torso = Union[FreeTorso, GivenTorso, ConstrainedTorso, RigTorso]
 
 
+def on_rig(leg: "Leg", T: np.ndarray) -> "Leg":
+    """The same leg with its torso confined to the motion subspace ``T`` (6×d, world frame) of a test
+    rig: a free torso becomes a ``RigTorso``; the rest of a robot gains the rig's constraints on the
+    torso's velocity (K gains Cᵀ J, C spanning the directions T forbids)."""
+    T = np.asarray(T, float).reshape(6, -1) if np.size(T) else np.zeros((6, 0))
+    if isinstance(leg.torso, FreeTorso):
+        return replace(leg, torso=RigTorso(leg.torso.body, T))
+    if isinstance(leg.torso, ConstrainedTorso):
+        t = leg.torso
+        C = np.linalg.svd(np.hstack([T, np.zeros((6, 6 - T.shape[1]))]))[0][:, T.shape[1]:] if T.shape[1] else np.eye(6)
+        return replace(leg, torso=ConstrainedTorso(t.H, t.J, np.vstack([t.K, C.T @ t.J])))
+    raise LegError(f"torso: a {type(leg.torso).__name__} cannot be put on a rig")
+
+
 @dataclass(frozen=True)
 class Leg:
     """A chain from the torso to the foot, the contact point ``P`` on the foot and a torso point ``Q``.

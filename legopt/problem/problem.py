@@ -28,9 +28,11 @@ from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from types import MappingProxyType
 
+import numpy as np
+
 from legopt.core import ops
 from legopt.problem.expr import Constraint, Expression
-from legopt.core.leg import Leg, LegError
+from legopt.core.leg import Leg, LegError, on_rig
 from legopt.core.ops import Scalar
 from legopt.legs.params import ParamSpec
 from legopt.legs.parts import Part
@@ -94,6 +96,7 @@ class Problem:
     constraints: tuple[Constraint, ...] = ()
     scenarios: tuple[Mapping[str, float], ...] = (MappingProxyType({}),)
     text: str = ""
+    rig: tuple[tuple[float, ...], ...] | None = None   # a test rig's motion subspace T (6 rows, d columns)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "values", MappingProxyType(dict(self.values)))
@@ -159,7 +162,8 @@ class Problem:
             parts.setdefault(ps.link, []).append(Part(
                 kind=ps.kind, mass=m, at=pad(ps.at), to=None if ps.to is None else pad(ps.to),
                 radius=0.0 if ps.radius is None else ps.radius(env)))
-        return self.template.build(si, {k: tuple(v) for k, v in parts.items()})
+        leg = self.template.build(si, {k: tuple(v) for k, v in parts.items()})
+        return leg if self.rig is None else on_rig(leg, np.array(self.rig, float).reshape(6, -1))
 
     def constraint_scenarios(self, c: Constraint) -> range:
         """The scenarios a constraint is imposed in: every one if it names a scenario parameter or the

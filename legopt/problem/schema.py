@@ -11,6 +11,7 @@ from pathlib import Path
 from types import MappingProxyType
 
 
+from legopt.core.leg import LegError, rig_subspace
 from legopt.problem.expr import Constraint, Expression, ExpressionError, parse_constraint, parse_expression
 from legopt.problem.problem import BUILTINS, NO_VALUE, FreeParam, PartSpec, Problem, ProblemError, check_physical
 from legopt.legs.templates import TEMPLATES, Template
@@ -20,7 +21,8 @@ FREE_KEYS = ("min", "max", "init", "unit")
 FIXED_KEYS = ("value", "unit")
 PART_KEYS = {"point": ("mass", "at"), "rod": ("mass", "at", "to"), "body": ("mass", "at", "radius_of_gyration")}
 OBJECTIVES = ("sigma_max",)
-URDF_KEYS = ("urdf", "base", "foot", "stance", "Q", "configuration", "parts")
+URDF_KEYS = ("urdf", "base", "foot", "stance", "Q", "configuration", "parts", "rig")
+RIGS = ("rail", "boom", "clamped")
 
 
 # -- parsing -----------------------------------------------------------------------------------------
@@ -79,7 +81,7 @@ class _Parser:
             raise self.fail("leg", NO_VALUE if leg is None else leg, "must be a mapping such as {template: three-link}")
         if "urdf" in leg:
             return self.urdf_template(leg)
-        _keys(leg, ("template", "parts"), self.source, "leg", "leg")
+        _keys(leg, ("template", "parts", "rig"), self.source, "leg", "leg")
         tname = leg.get("template")
         if tname not in TEMPLATES:
             raise self.fail("leg.template", NO_VALUE if tname is None else tname,
@@ -88,7 +90,6 @@ class _Parser:
 
     def urdf_template(self, leg: Mapping) -> Template:
         """``leg: {urdf, base, foot, stance, Q, configuration}``: a real robot's leg (see legopt.legs.urdf)."""
-        from legopt.core.leg import LegError
         from legopt.legs.urdf import UrdfLeg, urdf_template
         _keys(leg, URDF_KEYS, self.source, "leg", "a URDF leg")
         for k in ("urdf", "base", "foot"):
@@ -109,6 +110,27 @@ class _Parser:
                                  relative_to=Path(self.source).parent)
         except LegError as err:
             raise self.fail("leg", leg["urdf"], str(err)) from None
+
+    def rig(self) -> tuple[tuple[float, ...], ...] | None:
+        """``leg.rig``: ``clamped``, ``{rail: [x, y, z]}`` (translation along the axis) or ``{boom: [x, y,
+        z]}`` (planar motion normal to the axis), in the world frame at impact (a URDF's base frame)."""
+        raw = self.data["leg"].get("rig")
+        if raw is None:
+            return None
+        if raw == "clamped":
+            kind, axis = "clamped", None
+        elif isinstance(raw, Mapping) and len(raw) == 1 and next(iter(raw)) in ("rail", "boom"):
+            kind, axis = next(iter(raw.items()))
+            if not isinstance(axis, list) or len(axis) != 3:
+                raise self.fail(f"leg.rig.{kind}", axis, "must be an axis [x, y, z]")
+            axis = [_number(v, self.source, f"leg.rig.{kind}") for v in axis]
+        else:
+            raise self.fail("leg.rig", raw, "must be clamped, {rail: [x, y, z]} or {boom: [x, y, z]} (the plane's normal)")
+        try:
+            T = rig_subspace(kind, axis)
+        except LegError as err:
+            raise self.fail("leg.rig", raw, str(err)) from None
+        return tuple(tuple(float(x) for x in row) for row in T)
 
     def parameters(self, t: Template):
         values, units, free, exprs = t.defaults(), {p.name: p.unit for p in t.params}, [], {}
@@ -316,4 +338,4 @@ def parse(data: object, *, name: str, source: str, text: str = "") -> Problem:
     return Problem(name=name, source=source, description=description.strip(), template=t, values=values,
                    units=units | {n: "" for n in derived}, free=tuple(free), expressions=tuple(order),
                    derived=frozenset(derived), parts=tuple(parts), constraints=tuple(constraints),
-                   scenarios=tuple(MappingProxyType(s) for s in scenarios), text=text)
+                   scenarios=tuple(MappingProxyType(s) for s in scenarios), text=text, rig=p.rig())
