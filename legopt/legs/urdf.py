@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import fnmatch
 import math
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import lru_cache
@@ -25,6 +26,7 @@ from legopt.core.leg import Body, ConstrainedTorso, Joint, Leg, LegError, rotor_
 from legopt.legs.params import ParamSpec
 from legopt.legs.parts import LinkFrame, Part, with_parts
 from legopt.legs.templates import Template
+from legopt.legs.urdf_inertia import LegoptWarning, check_urdf_inertias
 
 REVOLUTE = ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned",
             "JointModelRUBX", "JointModelRUBY", "JointModelRUBZ", "JointModelRevoluteUnboundedUnaligned")
@@ -60,6 +62,10 @@ def find_urdf(ref: str, *, relative_to: Path | None = None) -> Path:
         hits = sorted(p for p in root.rglob(Path(ref).name) if p.is_file())
         if ref.count("/"):
             hits = [h for h in hits if str(h).endswith(ref)]
+        if len(hits) > 1:
+            names = ", ".join(str(h.relative_to(root)) for h in hits)
+            raise LegError(f"urdf {ref!r}: ambiguous, {len(hits)} files of that name in example-robot-data "
+                           f"({names}); name one by its path, e.g. {str(hits[0].relative_to(root))!r}")
         if hits:
             return hits[0]
     where = "example-robot-data is not installed (pip install 'legopt[urdf]')" if root is None else f"nor in {root}"
@@ -84,10 +90,12 @@ class Robot:
     def __init__(self, spec: UrdfLeg, path: Path) -> None:
         pin = _pin()
         self.pin, self.spec, self.path = pin, spec, path
+        unphysical = check_urdf_inertias(path)
         try:
             self.model = pin.buildModelFromUrdf(str(path), pin.JointModelFreeFlyer())
         except (RuntimeError, ValueError) as err:
-            raise LegError(f"urdf {path}: Pinocchio could not parse it: {err}") from None
+            said = "; ".join(line.strip() for line in str(err).splitlines() if line.strip())
+            raise LegError(f"urdf {path.name}: Pinocchio could not parse it: {said[:300]}") from None
         m = self.model
         root = self._link_of(1)
         if spec.base != root:
@@ -106,8 +114,29 @@ class Robot:
         for j in range(2, m.njoints):
             if j not in leg and any(a in leg for a in m.supports[j]):
                 raise LegError(f"urdf {path.name}: joint {m.names[j]!r} branches off the leg; a leg must be a serial chain")
+        self._judge_inertias(unphysical)
         self.stance = tuple(self._stance(f) for f in spec.stance)
         self.revolute = tuple(m.names[j] for j in range(2, m.njoints) if m.joints[j].shortname() in REVOLUTE)
+
+    def _judge_inertias(self, unphysical: dict[str, str]) -> None:
+        """The bodies legopt models on the leg (each link with the fixed links merged into it) must be
+        realisable, else ``LegError``; an unrealisable URDF inertia anywhere is a warning (the merged
+        body it belongs to may still be real: HyQ's feet carry placeholders inside real lower legs)."""
+        for j, link in zip(self.chain, self.links):
+            Ic = np.array(self.model.inertias[j].inertia)
+            lam = np.linalg.eigvalsh(0.5 * (Ic + Ic.T))
+            tol = 1e-9 * max(abs(lam[-1]), 1e-300)
+            if lam[0] < -tol or lam[0] + lam[1] < lam[2] - 2 * tol:
+                said = next((why for name, why in unphysical.items() if self._joint_of_link(name) == j), "")
+                raise LegError(f"urdf {self.path.name}: link {link!r} (with the fixed links merged into it) has principal "
+                               f"moments {lam[0]:.4g}, {lam[1]:.4g}, {lam[2]:.4g}, which no real body has" + (f"; {said}" if said else ""))
+        for link, why in unphysical.items():
+            where = "on the leg, inside a realisable merged body" if self._joint_of_link(link) in self.chain else "not on the leg"
+            warnings.warn(LegoptWarning(f"{why}; {where}, so it is modelled as given"), stacklevel=2)
+
+    def _joint_of_link(self, link: str) -> int:
+        m = self.model
+        return m.frames[m.getFrameId(link)].parentJoint if m.existFrame(link) else 0
 
     def _link_of(self, j: int) -> str:
         """The URDF link a Pinocchio joint moves: the first BODY frame after its JOINT frame."""

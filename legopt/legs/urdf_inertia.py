@@ -1,0 +1,104 @@
+"""A URDF's inertial elements checked for physical validity, from the XML text itself.
+
+urdfdom (behind Pinocchio) silently drops an inertia it cannot read (``ixx="nan"``) and accepts
+negative or unrealisable ones; legopt would then model a different robot without a word.  Every
+``<inertial>`` is checked here before Pinocchio parses the file: numbers that read and are finite,
+a mass ≥ 0, and a rotational inertia that a real body can have (positive semidefinite, principal
+moments obeying the triangle inequality I1 + I2 ≥ I3), within bounds that keep the algebra finite.
+Numbers that do not read or are out of range are refused outright.  An inertia no real body has is
+refused on the leg's own links; elsewhere on the robot (real URDFs have such placeholders: Go1's and
+HyQ's base links, ANYmal C's front camera) it is modelled as given, with a ``LegoptWarning``.
+"""
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+
+from legopt.core.leg import LegError
+
+MAX_MASS = 1e6          # kg: beyond any robot, and what keeps inertias and products finite
+MAX_INERTIA = 1e6       # kg m²
+MAX_OFFSET = 1e3        # m, a centre of mass's distance from its link frame
+TRIANGLE_TOL = 1e-9     # relative, on I1 + I2 ≥ I3 (exports round)
+
+
+def _number(el: ET.Element, attr: str, where: str, default: str | None = None) -> float:
+    text = el.get(attr, default)
+    try:
+        x = float(text)
+    except (TypeError, ValueError):
+        raise LegError(f"{where}: {attr} = {text!r} is not a number") from None
+    if not math.isfinite(x):
+        raise LegError(f"{where}: {attr} = {text!r} is not finite")
+    return x
+
+
+def _vector(el: ET.Element | None, attr: str, where: str) -> np.ndarray:
+    if el is None or el.get(attr) is None:
+        return np.zeros(3)
+    parts = el.get(attr).split()
+    try:
+        v = np.array([float(p) for p in parts])
+    except ValueError:
+        raise LegError(f"{where}: {attr} = {el.get(attr)!r} is not three numbers") from None
+    if v.shape != (3,) or not np.isfinite(v).all():
+        raise LegError(f"{where}: {attr} = {el.get(attr)!r} is not three finite numbers")
+    return v
+
+
+class LegoptWarning(UserWarning):
+    """Something legopt models as given but a designer should know of (the CLI prints it in one line)."""
+
+
+def check_inertial(link: ET.Element, where: str) -> str | None:
+    """One link's ``<inertial>`` (if any): numbers that do not read or are out of range raise
+    ``LegError``; an inertia no real body has is returned as the reason, else None."""
+    inertial = link.find("inertial")
+    if inertial is None:
+        return
+    mass_el = inertial.find("mass")
+    m = 0.0 if mass_el is None else _number(mass_el, "value", f"{where} <mass>")
+    if not 0.0 <= m <= MAX_MASS:
+        raise LegError(f"{where} <mass>: value = {m!r} must be between 0 and {MAX_MASS:g} kg")
+    xyz = _vector(inertial.find("origin"), "xyz", f"{where} <inertial><origin>")
+    _vector(inertial.find("origin"), "rpy", f"{where} <inertial><origin>")
+    if np.abs(xyz).max() > MAX_OFFSET:
+        raise LegError(f"{where} <inertial><origin>: xyz = {xyz.tolist()} is more than {MAX_OFFSET:g} m from the link")
+    el = inertial.find("inertia")
+    if el is None:
+        return None
+    k = {a: _number(el, a, f"{where} <inertia>", "0") for a in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
+    I = np.array([[k["ixx"], k["ixy"], k["ixz"]], [k["ixy"], k["iyy"], k["iyz"]], [k["ixz"], k["iyz"], k["izz"]]])
+    if np.abs(I).max() > MAX_INERTIA:
+        raise LegError(f"{where} <inertia>: {_show(k)} exceeds {MAX_INERTIA:g} kg m^2")
+    lam = np.linalg.eigvalsh(I)                     # ascending principal moments
+    scale = max(abs(lam[-1]), 1e-300)
+    if lam[0] < -TRIANGLE_TOL * scale:
+        return f"{where} <inertia>: {_show(k)} is not positive semidefinite (a principal moment is {lam[0]:.3g})"
+    if lam[0] + lam[1] < lam[2] * (1 - TRIANGLE_TOL) - TRIANGLE_TOL * scale:
+        return (f"{where} <inertia>: {_show(k)} breaks the triangle inequality (principal moments "
+                f"{lam[0]:.4g} + {lam[1]:.4g} < {lam[2]:.4g}): no real body has it")
+    return None
+
+
+def _show(k: dict) -> str:
+    return ", ".join(f"{a}={v:g}" for a, v in k.items() if v != 0.0) or "all zero"
+
+
+def check_urdf_inertias(path: Path) -> dict[str, str]:
+    """Every link's inertial element in the URDF at ``path``: a number that does not read or is out of
+    range is a ``LegError`` naming the file, the link and the value; returns the links whose inertia
+    no real body has, with the reason (the caller decides by where they are)."""
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as err:
+        raise LegError(f"urdf {path.name}: not well-formed XML ({err})") from None
+    out = {}
+    for link in root.iter("link"):
+        why = check_inertial(link, f"urdf {path.name}: link {link.get('name')!r}")
+        if why:
+            out[str(link.get("name"))] = why
+    return out
