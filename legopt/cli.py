@@ -144,7 +144,8 @@ def _positive_int(text: str) -> int:
 def _print_solution(sol) -> None:
     p, v = sol.problem, sol.verification
     print(f"{p.name}: {sol.status.upper()} — IPOPT: {sol.best.ipopt_status}, {sol.best.iterations} iterations, "
-          f"{sol.best.seconds * 1000:.1f} ms; {sol.converged_count} of {len(sol.starts)} starts converged")
+          f"{sol.best.seconds * 1000:.1f} ms; {sol.converged_count} of {len(sol.starts)} starts accepted")
+    print(f"  because: {sol.status_basis}")
     block = "in-plane 2×2 block of R" if sol.planar else "3×3 R"
     print(f"worst-case shock sigma_max = {sol.sigma_max:.6e} ({block}, verified on the joint-space route; "
           f"solver bound sqrt(t) = {sol.solver_bound:.6e}, t − sigma_max² = {sol.bound_gap:.1e})")

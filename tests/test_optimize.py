@@ -190,16 +190,18 @@ def test_a_solve_that_runs_out_of_iterations_is_failed_not_solved():
     assert sol.status == "failed" and sol.best.ipopt_status == "Maximum_Iterations_Exceeded"
 
 
-def test_a_bound_that_does_not_hold_on_the_independent_route_is_not_called_solved(monkeypatch):
+def test_a_bound_that_does_not_hold_is_not_what_is_reported(monkeypatch):
     """A start whose bound t is below the verified σ_max² (a solver claiming more than is true, as
-    IPOPT's default 1e-8 relaxation of every limit once allowed here) must not count as converged."""
+    IPOPT's default 1e-8 relaxation of every limit once allowed here): the σ_max reported is the
+    verified one, the gap is shown negative, and the status rests on verification and certificate."""
     import legopt.solving.solution as S
     from dataclasses import replace
     real = S.run_start
     monkeypatch.setattr(S, "run_start", lambda tr, z0, index=0: (lambda st: replace(st, t=0.9 * st.t))(real(tr, z0, index)))
     sol = solve(load("knee-extension"))
-    assert sol.best.ipopt_status == "Solve_Succeeded"
-    assert sol.bound_gap < 0 and sol.status == "failed"
+    assert sol.bound_gap < 0 and sol.solver_bound < sol.sigma_max
+    assert abs(_worst_sigma(load("knee-extension"), sol.values) - sol.sigma_max) < 1e-14
+    assert sol.status == "solved" and sol.certificate.certified and "certified stationary" in sol.status_basis
 
 
 @pytest.mark.parametrize("name", ["geared-knee", "quadruped-3d"])
@@ -237,7 +239,9 @@ def test_solving_from_the_optimum_converges_and_is_not_called_infeasible():
     assert again.status == "solved" and again.sigma_max <= 1e-8
 
 
-def test_ipopt_claiming_infeasible_with_nothing_violated_is_failed_not_infeasible(monkeypatch):
+def test_ipopt_claiming_infeasible_at_a_certified_optimum_is_solved_and_says_so(monkeypatch):
+    """IPOPT's word counts neither way: a false 'infeasible' at a verified, certified optimum is
+    'solved', and the status says what IPOPT said."""
     import legopt.solving.solution as S
     real = S.run_start
 
@@ -245,4 +249,5 @@ def test_ipopt_claiming_infeasible_with_nothing_violated_is_failed_not_infeasibl
         from dataclasses import replace
         return replace(real(tr, z0, index), ipopt_status="Infeasible_Problem_Detected", success=False)
     monkeypatch.setattr(S, "run_start", lying)
-    assert solve(load("ideal-leg")).status == "failed"
+    sol = solve(load("ideal-leg"))
+    assert sol.status == "solved" and "IPOPT said Infeasible_Problem_Detected" in sol.status_basis

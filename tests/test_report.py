@@ -87,7 +87,7 @@ def test_report_numbers_are_the_computed_ones(exported):
     assert checks["IPOPT return status"] == res["ipopt_status"]
     assert checks["IPOPT iterations"] == str(res["iterations"])
     assert checks["σ_max, independent joint-space route + numpy SVD"] == fmt_sigma(res["sigma_max"])
-    assert checks["starts converged"] == f"{res['starts']['converged']} of 2"
+    assert checks["starts accepted (verified and certified)"] == f"{res['starts']['converged']} of 2"
     cons = {row[0]: row for row in by_header[("constraint", "baseline", "optimum", "limit", "at the optimum")]}
     for c in res["constraints"]:
         assert cons[c["constraint"]][2] == fmt(c["value"])

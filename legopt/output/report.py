@@ -94,10 +94,14 @@ def _verification_table(sol: Solution) -> Table:
         ["solver bound √t", fmt_sigma(sol.solver_bound)],
         ["t − σ_max² (gap to the solver's bound)", f"{sol.bound_gap:.2e}"],
         ["recursion vs joint-space route, max |ΔR|", f"{v.route_gap:.2e}"],
+        ["first-order certificate (smallest KKT residual, σ per unit scaled parameter)",
+         "σ_max ≈ 0, the global minimum" if sol.certificate.global_zero else f"{sol.certificate.residual:.2e}"
+         + (" (certified)" if sol.certificate.certified else " (NOT certified)")],
+        ["status rests on", sol.status_basis],
         ["IPOPT return status", sol.best.ipopt_status],
         ["IPOPT iterations", str(sol.best.iterations)],
         ["solve wall time", f"{sol.best.seconds * 1000:.1f} ms (NLP built in {sol.build_seconds * 1000:.1f} ms)"],
-        ["starts converged", f"{sol.converged_count} of {len(sol.starts)}"],
+        ["starts accepted (verified and certified)", f"{sol.converged_count} of {len(sol.starts)}"],
     ])
 
 

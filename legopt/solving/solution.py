@@ -11,10 +11,12 @@ import numpy as np
 
 from legopt.core import shock
 from legopt.checks.jointspace import joint_space_transmission
+from legopt.solving.certificate import CERT_TOL, Certificate, certify
 from legopt.solving.nlp import Start, Transcription, run_start, start_points, transcribe
 from legopt.problem.problem import Problem
 
 CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+RESTARTS = 2             # IPOPT runs after the first from a start whose point is not yet accepted
 FEAS_TOL = 1e-7          # constraint violation accepted at a verified optimum (user units)
 
 
@@ -95,6 +97,8 @@ class Solution:
     values: dict[str, float]         # the free parameters at the optimum (user units)
     verification: Verification
     build_seconds: float
+    certificate: Certificate
+    restarts: tuple[int, ...]            # per start: IPOPT runs after the first
 
     @property
     def sigma_max(self) -> float:
@@ -122,6 +126,18 @@ class Solution:
         return float(np.sqrt(max(self.best.t, 0.0)))
 
     @property
+    def status_basis(self) -> str:
+        """What the status rests on, in one sentence."""
+        c, v = self.certificate, self.verification
+        if self.status == "solved":
+            how = "σ_max ≈ 0, the global minimum" if c.global_zero else f"first-order certificate residual {c.residual:.1e}"
+            return f"verified feasible on the joint-space route and certified stationary ({how}); IPOPT said {self.best.ipopt_status}"
+        if not v.feasible:
+            return f"a constraint is violated at the best point found; IPOPT said {self.best.ipopt_status}"
+        return (f"feasible but not certified stationary (residual {c.residual:.1e} > {CERT_TOL:g}); "
+                f"IPOPT said {self.best.ipopt_status}")
+
+    @property
     def converged_count(self) -> int:
         return int(sum(self.converged))
 
@@ -145,42 +161,77 @@ class Solution:
             "parameters": self.parameters(), "free": [f.name for f in p.free],
             "units": {n: p.unit(n) for n in p.units},
             "constraints": [c.as_json() for c in v.constraints], "at_bounds": list(v.at_bounds),
+            "certificate": self.certificate.as_json(), "status_basis": self.status_basis,
             "starts": {"requested": len(self.starts), "converged": self.converged_count,
                        "runs": [{"ipopt_status": s.ipopt_status, "iterations": s.iterations,
-                                 "seconds": s.seconds, "sigma_bound": float(np.sqrt(max(s.t, 0.0)))}
-                                for s in self.starts]},
+                                 "seconds": s.seconds, "sigma_bound": float(np.sqrt(max(s.t, 0.0))),
+                                 "accepted": ok, "restarts": r}
+                                for s, ok, r in zip(self.starts, self.converged, self.restarts)]},
             "history": self.best.history,
         }
 
 
-def _accepted(start: Start, tr: Transcription) -> tuple[bool, Verification]:
-    v = verify(tr.problem, start.values(tr))
-    bounded = v.sigma_max <= np.sqrt(max(start.t, 0.0)) * (1 + 1e-6) + 1e-10   # the bound holds on the independent route
-    return start.ipopt_status in CONVERGED and v.feasible and bounded, v
+@dataclass(frozen=True)
+class Attempt:
+    """One starting point's outcome: its IPOPT runs (the first, then restarts from where the previous
+    one stopped), the verification and the certificate of the last."""
+
+    runs: tuple[Start, ...]
+    verification: Verification
+    certificate: Certificate
+
+    @property
+    def start(self) -> Start:
+        return self.runs[-1]
+
+    @property
+    def accepted(self) -> bool:
+        """Verified feasible on the independent route and certified first-order stationary."""
+        return self.verification.feasible and self.certificate.certified
+
+
+def _attempt(tr: Transcription, z0: np.ndarray, index: int) -> Attempt:
+    """IPOPT from z0; while the point it returns is not verified feasible and certified, up to
+    ``RESTARTS`` more runs from that point, each with its own t_s.  A fresh t_s restores the bound's
+    precision near σ = 0, where the first t_s (scaled to the start) leaves t too coarse, and a fresh
+    barrier moves IPOPT off plateaus where it stalled."""
+    runs: list[Start] = []
+    z = z0
+    for _ in range(1 + RESTARTS):
+        run = run_start(tr, z, index)
+        runs.append(run)
+        values = run.values(tr)
+        att = Attempt(tuple(runs), verify(tr.problem, values), certify(tr, values))
+        if att.accepted:
+            return att
+        z = np.clip(run.w[: tr.n_free], 0.0, 1.0)
+    return att
 
 
 def solve(problem: Problem, *, starts: int = 1, seed: int = 0, ipopt: dict | None = None,
           transcription: Transcription | None = None) -> Solution:
     """Solve from ``starts`` seeded starting points (the problem's own first) and keep the best
-    verified one.  Status 'solved' needs IPOPT's success, feasibility and a tight bound on the
-    independent route; 'infeasible' when IPOPT declared every start infeasible and each returned
+    accepted one.  'solved' means verified feasible on the independent route and certified
+    first-order stationary (``legopt.solving.certificate``), whatever IPOPT's status, which is
+    reported beside it; 'infeasible' when IPOPT declared every start infeasible and each returned
     point does violate a constraint; otherwise 'failed'."""
     if starts < 1:
         raise ValueError(f"solve: starts must be at least 1, not {starts}")
     t0 = time.perf_counter()
     tr = transcription or transcribe(problem, ipopt=ipopt)
     build = time.perf_counter() - t0
-    runs = [run_start(tr, z0, i) for i, z0 in enumerate(start_points(tr, starts, seed))]
-    checked = [_accepted(r, tr) for r in runs]
-    ok = tuple(c[0] for c in checked)
+    attempts = [_attempt(tr, z0, i) for i, z0 in enumerate(start_points(tr, starts, seed))]
+    ok = tuple(a.accepted for a in attempts)
     if any(ok):
-        i = min((i for i in range(len(runs)) if ok[i]), key=lambda i: checked[i][1].sigma_max)
+        i = min((i for i in range(len(attempts)) if ok[i]), key=lambda i: attempts[i].verification.sigma_max)
         status = "solved"
     else:
-        i = min(range(len(runs)), key=lambda i: (not checked[i][1].feasible, checked[i][1].sigma_max))
+        i = min(range(len(attempts)), key=lambda i: (not attempts[i].verification.feasible, attempts[i].verification.sigma_max))
         # IPOPT's word alone is not enough: with no constraint violated at its point the claim is a
         # solver failure (seen at degenerate starts), not a property of the problem
-        infeasible = all(r.ipopt_status == "Infeasible_Problem_Detected" and not c[1].feasible
-                         for r, c in zip(runs, checked))
+        infeasible = all(a.start.ipopt_status == "Infeasible_Problem_Detected" and not a.verification.feasible
+                         for a in attempts)
         status = "infeasible" if infeasible else "failed"
-    return Solution(problem, status, runs[i], tuple(runs), ok, runs[i].values(tr), checked[i][1], build)
+    best = attempts[i]
+    return Solution(problem, status, best.start, tuple(a.start for a in attempts), ok, best.start.values(tr),
+                    best.verification, build, best.certificate, tuple(len(a.runs) - 1 for a in attempts))
