@@ -18,6 +18,8 @@ import legopt
 from legopt import NO_VALUE, LegError, ProblemError
 
 EXIT_BAD_INPUT = 2
+MAX_STARTS = 1000            # --starts
+MAX_SWEEP_POINTS = 100_000   # --over COUNT
 
 
 class _Parser(argparse.ArgumentParser):
@@ -115,8 +117,10 @@ def _over(text: str) -> tuple[str, np.ndarray]:
         start, stop, count = float(parts[0]), float(parts[1]), int(parts[2])
     except ValueError:
         raise ProblemError("--over", text, NO_VALUE, "START and STOP must be numbers, COUNT an integer") from None
-    if count < 2:
-        raise ProblemError("--over", text, count, "COUNT must be at least 2")
+    if count < 2 or count > MAX_SWEEP_POINTS:
+        raise ProblemError("--over", text[:80], count, f"COUNT must be from 2 to {MAX_SWEEP_POINTS:,}")
+    if not (np.isfinite(start) and np.isfinite(stop)):
+        raise ProblemError("--over", text[:80], NO_VALUE, "START and STOP must be finite")
     return key.strip(), np.linspace(start, stop, count)
 
 
@@ -136,8 +140,8 @@ def _positive_int(text: str) -> int:
         k = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"must be a whole number, not {text!r}") from None
-    if k < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, not {k}")
+    if not 1 <= k <= MAX_STARTS:
+        raise argparse.ArgumentTypeError(f"must be from 1 to {MAX_STARTS}, not {text[:30]}")
     return k
 
 

@@ -135,7 +135,7 @@ def test_bad_problem_file_is_one_line_naming_file_key_value(tmp_path, case):
 
 
 @pytest.mark.parametrize("args, fragment", [
-    (["solve", "ideal-leg", "--starts", "0"], "--starts: must be at least 1"),
+    (["solve", "ideal-leg", "--starts", "0"], "--starts: must be from 1 to 1000"),
     (["solve", "ideal-leg", "--set", "r9=1"], "--set: r9 = '1': unknown parameter"),
     (["solve", "fig3"], "no free parameters to optimise"),
     (["solve", "knee-extension", "--set", "dead_mass=-1"], None),

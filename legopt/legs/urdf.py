@@ -26,7 +26,7 @@ from legopt.core.leg import Body, ConstrainedTorso, Joint, Leg, LegError, rotor_
 from legopt.legs.params import ParamSpec
 from legopt.legs.parts import LinkFrame, Part, with_parts
 from legopt.legs.templates import Template
-from legopt.legs.urdf_inertia import LegoptWarning, check_urdf_inertias
+from legopt.legs.urdf_checks import LegoptWarning, check_urdf_checkss
 
 REVOLUTE = ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned",
             "JointModelRUBX", "JointModelRUBY", "JointModelRUBZ", "JointModelRevoluteUnboundedUnaligned")
@@ -90,7 +90,7 @@ class Robot:
     def __init__(self, spec: UrdfLeg, path: Path) -> None:
         pin = _pin()
         self.pin, self.spec, self.path = pin, spec, path
-        unphysical = check_urdf_inertias(path)
+        unphysical = check_urdf_checkss(path)
         try:
             self.model = pin.buildModelFromUrdf(str(path), pin.JointModelFreeFlyer())
         except (RuntimeError, ValueError) as err:

@@ -6,11 +6,12 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-import yaml
 
 from legopt._version import __version__
 from legopt.core import ops
+from legopt.problem.loading import read_file
 from legopt.problem.problem import NO_VALUE, Problem, ProblemError
+from legopt.problem.yamlread import read_yaml
 
 
 def problem_hash(text: str) -> str:
@@ -76,12 +77,7 @@ class ParamSet:
 
 def _document(path: Path) -> dict:
     source = str(path)
-    try:
-        doc = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
-    except OSError as err:
-        raise ProblemError(source, "(file)", str(path), f"cannot be read: {err.strerror}") from None
-    except yaml.YAMLError as err:
-        raise ProblemError(source, "(file)", str(path), f"YAML syntax error: {getattr(err, 'problem', err)}") from None
+    doc = read_yaml(read_file(Path(path), source), source)
     if not isinstance(doc, dict) or not isinstance(doc.get("parameters"), dict):
         raise ProblemError(source, "parameters", None, "not a legopt params.yaml (no parameters mapping)")
     return doc
@@ -121,6 +117,7 @@ def owner(out: Path) -> str | None:
     if not f.is_file():
         return None
     try:
-        return str((yaml.safe_load(f.read_text(encoding="utf-8")) or {}).get("problem"))
-    except (yaml.YAMLError, AttributeError):
+        doc = read_yaml(read_file(f, str(f)), str(f))
+    except ProblemError:
         return "(unreadable params.yaml)"
+    return str(doc.get("problem"))[:200] if isinstance(doc, dict) else "(unreadable params.yaml)"

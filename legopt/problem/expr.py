@@ -15,15 +15,59 @@ from dataclasses import dataclass
 from legopt.core import ops
 from legopt.core.ops import Scalar
 
-FUNCTIONS = {"sqrt": ops.sqrt, "sin": ops.sin, "cos": ops.cos,
-             "tan": lambda x: ops.sin(x) / ops.cos(x)}
-CONSTANTS = {"pi": math.pi}
-_BINOPS = {ast.Add: lambda a, b: a + b, ast.Sub: lambda a, b: a - b, ast.Mult: lambda a, b: a * b,
-           ast.Div: lambda a, b: a / b, ast.Pow: lambda a, b: a ** b}
+MAX_LENGTH = 1000          # characters of one expression
+MAX_DEPTH = 40             # nesting of its syntax tree
+MAX_NODES = 400            # numbers, names and operations in it
+MAX_LITERAL = 1e300        # a number written in it
 
 
 class ExpressionError(ValueError):
-    """The text is not a safe arithmetic expression; the message says which part."""
+    """The text is not a safe arithmetic expression, or its value is not a real number; the message
+    says which part."""
+
+
+def _numeric(*xs) -> bool:
+    return not ops.is_casadi(*xs)
+
+
+def _real(x: Scalar, what: str) -> Scalar:
+    """A numeric result must be a finite real number; symbols pass."""
+    if _numeric(x):
+        if isinstance(x, complex):
+            raise ExpressionError(f"{what} is not a real number")
+        if not math.isfinite(float(x)):
+            raise ExpressionError(f"{what} overflows" if not math.isnan(float(x)) else f"{what} is not a number")
+    return x
+
+
+def _div(a: Scalar, b: Scalar) -> Scalar:
+    if _numeric(b) and float(b) == 0.0:
+        raise ExpressionError("division by zero")
+    return _real(a / b, "a quotient")
+
+
+def _pow(a: Scalar, b: Scalar) -> Scalar:
+    if _numeric(a, b):
+        try:
+            return _real(float(a) ** float(b), "a power")
+        except ZeroDivisionError:
+            raise ExpressionError("0 to a negative power (division by zero)") from None
+        except OverflowError:
+            raise ExpressionError("a power overflows") from None
+    return a ** b
+
+
+def _sqrt(x: Scalar) -> Scalar:
+    if _numeric(x) and float(x) < 0:
+        raise ExpressionError(f"sqrt of a negative number ({float(x):g})")
+    return ops.sqrt(x)
+
+
+FUNCTIONS = {"sqrt": _sqrt, "sin": ops.sin, "cos": ops.cos,
+             "tan": lambda x: _div(ops.sin(x), ops.cos(x))}
+CONSTANTS = {"pi": math.pi}
+_BINOPS = {ast.Add: lambda a, b: _real(a + b, "a sum"), ast.Sub: lambda a, b: _real(a - b, "a difference"),
+           ast.Mult: lambda a, b: _real(a * b, "a product"), ast.Div: _div, ast.Pow: _pow}
 
 
 @dataclass(frozen=True)
@@ -36,24 +80,30 @@ class Expression:
         return _eval(self.tree, env)
 
 
-def _check(node: ast.AST, names: set[str]) -> None:
+def _check(node: ast.AST, names: set[str], depth: int = 0) -> None:
+    if depth > MAX_DEPTH:
+        raise ExpressionError(f"is nested more than {MAX_DEPTH} levels deep")
+    depth += 1
     if isinstance(node, ast.Constant):
         if isinstance(node.value, bool) or not isinstance(node.value, (int, float)):
-            raise ExpressionError(f"{node.value!r} is not a number")
+            raise ExpressionError(f"{str(node.value)[:40]!r} is not a number")
+        if isinstance(node.value, int) and abs(node.value) > MAX_LITERAL or \
+                isinstance(node.value, float) and not abs(node.value) <= MAX_LITERAL:
+            raise ExpressionError(f"a number larger than {MAX_LITERAL:g}")
     elif isinstance(node, ast.Name):
         if node.id not in CONSTANTS:
             names.add(node.id)
     elif isinstance(node, ast.BinOp) and type(node.op) in _BINOPS:
-        _check(node.left, names)
-        _check(node.right, names)
+        _check(node.left, names, depth)
+        _check(node.right, names, depth)
     elif isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)):
-        _check(node.operand, names)
+        _check(node.operand, names, depth)
     elif isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id in FUNCTIONS:
         if len(node.args) != 1 or node.keywords:
             raise ExpressionError(f"{node.func.id}() takes exactly one argument")
-        _check(node.args[0], names)
+        _check(node.args[0], names, depth)
     else:
-        raise ExpressionError(f"'{ast.unparse(node)}' is not allowed (only numbers, parameter names, + - * / **, "
+        raise ExpressionError(f"'{ast.unparse(node)[:60]}' is not allowed (only numbers, parameter names, + - * / **, "
                               f"and {', '.join(FUNCTIONS)})")
 
 
@@ -75,10 +125,17 @@ def _eval(node: ast.AST, env: Mapping[str, Scalar]) -> Scalar:
 def _parse(text: str) -> ast.AST:
     if not isinstance(text, str) or not text.strip():
         raise ExpressionError("must be a non-empty expression")
+    if len(text) > MAX_LENGTH:
+        raise ExpressionError(f"is {len(text)} characters long; the limit is {MAX_LENGTH}")
     try:
-        return ast.parse(text.strip(), mode="eval").body
+        tree = ast.parse(text.strip(), mode="eval").body
     except SyntaxError as err:
         raise ExpressionError(f"syntax error at column {err.offset}") from None
+    except (RecursionError, MemoryError, ValueError):
+        raise ExpressionError(f"is too deeply nested or too large to read") from None
+    if sum(1 for _ in ast.walk(tree)) > MAX_NODES:
+        raise ExpressionError(f"has more than {MAX_NODES} terms")
+    return tree
 
 
 def parse_expression(text: str) -> Expression:

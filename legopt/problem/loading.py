@@ -4,10 +4,9 @@ from __future__ import annotations
 from importlib import resources
 from pathlib import Path
 
-import yaml
-
 from legopt.problem.problem import NO_VALUE, Problem, ProblemError
 from legopt.problem.schema import parse
+from legopt.problem.yamlread import MAX_BYTES, decode, read_yaml
 
 
 def _bundled_root():
@@ -25,17 +24,26 @@ def bundled_names() -> list[str]:
     return sorted(p.name[:-5] for p in _bundled_root().iterdir() if p.name.endswith(".yaml"))
 
 
+def read_file(path: Path, source: str) -> str:
+    """A file's text, at most ``MAX_BYTES`` of UTF-8; anything else is one ``ProblemError``."""
+    try:
+        with open(path, "rb") as f:
+            raw = f.read(MAX_BYTES + 1)
+    except OSError as err:
+        raise ProblemError(source, "(file)", NO_VALUE, f"cannot be read: {err.strerror or err}") from None
+    return decode(raw, source)
+
+
 def locate(ref: str) -> tuple[str, str, str]:
     """NAME or FILE → (name, source label, text)."""
+    if not isinstance(ref, str) or not ref or len(ref) > 4096 or "\0" in ref:
+        raise ProblemError(str(ref)[:80], "(problem)", NO_VALUE, "is not a problem name or a file path")
     path = Path(ref)
     if ref.endswith((".yaml", ".yml")) or path.is_file():
-        try:
-            return path.stem, str(path), path.read_text(encoding="utf-8")
-        except OSError as err:
-            raise ProblemError(str(path), "(file)", NO_VALUE, f"cannot be read: {err.strerror}") from None
+        return path.stem[:100], str(path), read_file(path, str(path))
     res = _bundled_root() / f"{ref}.yaml"
     if not res.is_file():
-        raise ProblemError(ref, "(problem)", NO_VALUE,
+        raise ProblemError(ref[:100], "(problem)", NO_VALUE,
                            f"no such file and no bundled problem of that name; bundled: {', '.join(bundled_names())}")
     return ref, f"{ref}.yaml", res.read_text(encoding="utf-8")
 
@@ -43,10 +51,4 @@ def locate(ref: str) -> tuple[str, str, str]:
 def load(ref: str) -> Problem:
     """Load and validate a problem by bundled name or by path."""
     name, source, text = locate(ref)
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "(file)"
-        raise ProblemError(source, where, NO_VALUE, f"YAML syntax error: {getattr(err, 'problem', err)}") from None
-    return parse(data, name=name, source=source, text=text)
+    return parse(read_yaml(text, source), name=name, source=source, text=text)

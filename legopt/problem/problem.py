@@ -24,6 +24,7 @@
 from __future__ import annotations
 
 import math
+import reprlib
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from types import MappingProxyType
@@ -31,7 +32,7 @@ from types import MappingProxyType
 import numpy as np
 
 from legopt.core import ops
-from legopt.problem.expr import Constraint, Expression
+from legopt.problem.expr import Constraint, Expression, ExpressionError
 from legopt.core.leg import Leg, LegError, on_rig
 from legopt.core.ops import Scalar
 from legopt.legs.params import ParamSpec
@@ -39,6 +40,7 @@ from legopt.legs.parts import Part
 from legopt.legs.templates import Template
 
 NO_VALUE = object()   # for errors where there is no value to show
+MAX_MAGNITUDE = 1e9   # no parameter of a leg is physical beyond this (in its user unit)
 BUILTINS = ("leg_mass",)   # names a constraint may use that the built leg provides
 
 
@@ -47,8 +49,26 @@ class ProblemError(ValueError):
 
     def __init__(self, source: str, key: str, value: object, why: str) -> None:
         self.source, self.key, self.value, self.why = source, key, value, why
-        shown = "" if value is NO_VALUE else f" = {value!r}"
-        super().__init__(f"{source}: {key}{shown}: {why}")
+        super().__init__(f"{_short(source, 200)}: {_short(key, 120)}{'' if value is NO_VALUE else ' = ' + _shown(value)}: {why}")
+
+
+def _short(text: object, n: int) -> str:
+    """At most n characters, printable: a huge or odd value is never echoed whole."""
+    t = str(text).encode("utf-8", "backslashreplace").decode("utf-8").replace("\n", " ")
+    return t if len(t) <= n else t[: n - 1] + "…"
+
+
+_REPR = reprlib.Repr()
+_REPR.maxlevel, _REPR.maxlist, _REPR.maxdict, _REPR.maxstring, _REPR.maxother = 3, 6, 6, 60, 60
+
+
+def _shown(value: object) -> str:
+    """A bounded repr: shared or nested containers (a YAML alias bomb) cost no more than a few items."""
+    try:
+        text = _REPR.repr(value)
+    except (RecursionError, ValueError):
+        text = f"<{type(value).__name__}>"
+    return _short(text, 80)
 
 
 @dataclass(frozen=True)
@@ -134,12 +154,40 @@ class Problem:
         env: dict[str, Scalar] = dict(self.values) | dict(self.scenarios[scenario]) | dict(overrides)
         for name, ex in self.expressions:
             if name not in overrides:
-                env[name] = ex(env)
+                env[name] = self.value_of(ex, env, name)
         return env
+
+    def value_of(self, ex: Expression, env: Mapping[str, Scalar], key: str) -> Scalar:
+        """An expression's value at ``env``; one that is not a finite real number (1/0, sqrt(-1), an
+        overflow) is a ``ProblemError`` naming the key."""
+        try:
+            return ex(env)
+        except ExpressionError as err:
+            raise ProblemError(self.source, key, ex.text, f"{err} at these values") from None
+
+    def check_numbers(self) -> "Problem":
+        """Every parameter, derived quantity, part and constraint evaluated numerically at the problem's
+        own values, in every scenario: finite, physical, and a leg that can be built.  Returns self."""
+        for k in range(len(self.scenarios)):
+            env = self.environment(None, k)
+            for name, v in env.items():
+                if not math.isfinite(float(v)):
+                    raise ProblemError(self.source, name, float(v), "is not a finite number")
+            full = env | Problem.leg_quantities(self.leg(env))
+            for c in self.constraints:
+                for side, ex in (("left", c.lhs), ("right", c.rhs)):
+                    self.value_of(ex, full, f"constraints: {c.text} ({side} side)")
+        return self
 
     def leg(self, env: Mapping[str, Scalar]) -> Leg:
         """The template's leg at ``env`` (user units in, SI to the template).  Numeric values that a
         template parameter cannot take (from an expression, or a sweep) raise ``LegError``."""
+        si, parts = self.checked_inputs(env)
+        leg = self.template.build(si, parts)
+        return leg if self.rig is None else on_rig(leg, np.array(self.rig, float).reshape(6, -1))
+
+    def checked_inputs(self, env: Mapping[str, Scalar]) -> tuple[dict, dict]:
+        """The template's SI values and the parts at ``env``, every numeric one checked physical."""
         si = {}
         for spec in self.template.params:
             v = env[spec.name]
@@ -151,19 +199,18 @@ class Problem:
         parts: dict[str, list[Part]] = {}
         extents = self.template.extents
         for ps in self.parts:
-            m = ps.mass(env)
-            if not ops.is_casadi(m) and float(m) < 0:
+            m = self.value_of(ps.mass, env, f"leg.parts.{ps.link} mass")
+            if not ops.is_casadi(m) and not float(m) >= 0:
                 raise LegError(f"{self.source}: part on {ps.link}: mass {ps.mass.text} = {float(m):g} kg is negative")
-            along = ps.at[0](env)
+            along = self.value_of(ps.at[0], env, f"leg.parts.{ps.link} position")
             if ps.link in extents and not ops.is_casadi(along) and not 0.0 <= float(along) <= extents[ps.link]:
                 raise LegError(f"{self.source}: part on {ps.link}: position along it {ps.at[0].text} = {float(along):g} m "
                                f"is outside the link (0 to {extents[ps.link]:.6g} m)")
-            pad = lambda xs: tuple(x(env) for x in xs) + (0.0,) * (3 - len(xs))
+            pad = lambda xs: tuple(self.value_of(x, env, f"leg.parts.{ps.link} position") for x in xs) + (0.0,) * (3 - len(xs))
             parts.setdefault(ps.link, []).append(Part(
                 kind=ps.kind, mass=m, at=pad(ps.at), to=None if ps.to is None else pad(ps.to),
-                radius=0.0 if ps.radius is None else ps.radius(env)))
-        leg = self.template.build(si, {k: tuple(v) for k, v in parts.items()})
-        return leg if self.rig is None else on_rig(leg, np.array(self.rig, float).reshape(6, -1))
+                radius=0.0 if ps.radius is None else self.value_of(ps.radius, env, f"leg.parts.{ps.link} radius_of_gyration")))
+        return si, {k: tuple(v) for k, v in parts.items()}
 
     def constraint_scenarios(self, c: Constraint) -> range:
         """The scenarios a constraint is imposed in: every one if it names a scenario parameter or the
@@ -193,8 +240,8 @@ class Problem:
                 value = float(text)
             except (TypeError, ValueError):
                 raise ProblemError(source, key, text, "is not a number") from None
-            if not math.isfinite(value):
-                raise ProblemError(source, key, text, "must be finite")
+            if not math.isfinite(value) or abs(value) > MAX_MAGNITUDE:
+                raise ProblemError(source, key, text, f"must be a finite number of magnitude at most {MAX_MAGNITUDE:g}")
             self.check_value(key, value, source)
             values[key] = value
             fixed.add(key)

@@ -13,7 +13,7 @@ from types import MappingProxyType
 
 from legopt.core.leg import LegError, rig_subspace
 from legopt.problem.expr import Constraint, Expression, ExpressionError, parse_constraint, parse_expression
-from legopt.problem.problem import BUILTINS, NO_VALUE, FreeParam, PartSpec, Problem, ProblemError, check_physical
+from legopt.problem.problem import BUILTINS, MAX_MAGNITUDE, NO_VALUE, FreeParam, PartSpec, Problem, ProblemError, check_physical
 from legopt.legs.templates import TEMPLATES, Template
 
 TOP_KEYS = ("description", "leg", "parameters", "derived", "constraints", "scenarios", "objective")
@@ -30,9 +30,13 @@ RIGS = ("rail", "boom", "clamped")
 def _number(x: object, source: str, key: str) -> float:
     if isinstance(x, bool) or not isinstance(x, (int, float)):
         raise ProblemError(source, key, x, "must be a number")
-    if not math.isfinite(float(x)):
-        raise ProblemError(source, key, x, "must be finite")
-    return float(x)
+    try:
+        v = float(x)
+    except OverflowError:
+        raise ProblemError(source, key, NO_VALUE, "is a number too large to be a float") from None
+    if not math.isfinite(v) or abs(v) > MAX_MAGNITUDE:
+        raise ProblemError(source, key, x, f"must be a finite number of magnitude at most {MAX_MAGNITUDE:g}")
+    return v
 
 
 def _constant(x: object, source: str, key: str) -> float:
@@ -41,7 +45,10 @@ def _constant(x: object, source: str, key: str) -> float:
         ex = _expression(x, source, key)
         if ex.names:
             raise ProblemError(source, key, x, "must be a number or arithmetic on numbers and pi")
-        return _number(float(ex({})), source, key)
+        try:
+            return _number(float(ex({})), source, key)
+        except ExpressionError as err:
+            raise ProblemError(source, key, x, str(err)) from None
     return _number(x, source, key)
 
 
@@ -83,7 +90,7 @@ class _Parser:
             return self.urdf_template(leg)
         _keys(leg, ("template", "parts", "rig"), self.source, "leg", "leg")
         tname = leg.get("template")
-        if tname not in TEMPLATES:
+        if not isinstance(tname, str) or tname not in TEMPLATES:
             raise self.fail("leg.template", NO_VALUE if tname is None else tname,
                             f"unknown template; known: {', '.join(TEMPLATES)}")
         return TEMPLATES[tname]
@@ -258,6 +265,8 @@ class _Parser:
                     raise self.fail(f"scenarios.{k}", v, "must be a non-empty list of values")
             if len(set(lengths.values())) > 1:
                 raise self.fail("scenarios", lengths, "lists must all have the same length")
+            if not raw:
+                raise self.fail("scenarios", raw, "must name at least one parameter with its values")
             rows = [{k: v[i] for k, v in raw.items()} for i in range(next(iter(lengths.values()), 0))]
         elif isinstance(raw, list) and raw and all(isinstance(r, Mapping) for r in raw):
             rows = raw
@@ -335,7 +344,9 @@ def parse(data: object, *, name: str, source: str, text: str = "") -> Problem:
                 if n not in known and n not in derived:
                     raise ProblemError(source, f"leg.parts.{ps.link}", ex.text, f"names unknown parameter {n!r}")
     scenarios = p.scenarios(set(values), {f.name for f in free}, t)
+    if len(name) > 200:
+        raise ProblemError(source, "(problem name)", NO_VALUE, f"is {len(name)} characters long; the limit is 200")
     return Problem(name=name, source=source, description=description.strip(), template=t, values=values,
                    units=units | {n: "" for n in derived}, free=tuple(free), expressions=tuple(order),
                    derived=frozenset(derived), parts=tuple(parts), constraints=tuple(constraints),
-                   scenarios=tuple(MappingProxyType(s) for s in scenarios), text=text, rig=p.rig())
+                   scenarios=tuple(MappingProxyType(s) for s in scenarios), text=text, rig=p.rig()).check_numbers()

@@ -13,6 +13,7 @@ import casadi as ca
 import numpy as np
 
 from legopt.core import shock
+from legopt.core.leg import LegError
 from legopt.problem.problem import NO_VALUE, Problem, ProblemError
 
 
@@ -107,6 +108,12 @@ def path_sweep(problem: Problem, keys: tuple[str, ...], X: np.ndarray, *, source
             raise ProblemError(source, key, NO_VALUE, f"unknown parameter; known: {', '.join(problem.parameter_names)}")
         for v in X[i]:
             problem.check_value(key, float(v), source)
+    for j in range(X.shape[1]):                  # every point as evaluate would check it: parts, expressions
+        for k in range(len(problem.scenarios)):
+            try:
+                problem.checked_inputs(problem.environment(dict(zip(keys, map(float, X[:, j]))), k))
+            except LegError as err:
+                raise ProblemError(source, ", ".join(f"{n}={float(x):g}" for n, x in zip(keys, X[:, j])), NO_VALUE, str(err)) from None
     worst = np.zeros(X.shape[1])
     for k in range(len(problem.scenarios)):
         if problem.needs_numbers(keys):

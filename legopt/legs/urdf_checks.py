@@ -1,4 +1,5 @@
-"""A URDF's inertial elements checked for physical validity, from the XML text itself.
+"""A URDF checked before Pinocchio parses it: size, joint count, finite joint frames and axes, and
+inertial elements a real body can have.
 
 urdfdom (behind Pinocchio) silently drops an inertia it cannot read (``ixx="nan"``) and accepts
 negative or unrealisable ones; legopt would then model a different robot without a word.  Every
@@ -23,6 +24,8 @@ MAX_MASS = 1e6          # kg: beyond any robot, and what keeps inertias and prod
 MAX_INERTIA = 1e6       # kg m²
 MAX_OFFSET = 1e3        # m, a centre of mass's distance from its link frame
 TRIANGLE_TOL = 1e-9     # relative, on I1 + I2 ≥ I3 (exports round)
+MAX_URDF_BYTES = 20 << 20   # 20 MiB of XML (meshes live in their own files)
+MAX_JOINTS = 500            # joints in one URDF (humanoids have ~50)
 
 
 def _number(el: ET.Element, attr: str, where: str, default: str | None = None) -> float:
@@ -88,14 +91,29 @@ def _show(k: dict) -> str:
     return ", ".join(f"{a}={v:g}" for a, v in k.items() if v != 0.0) or "all zero"
 
 
-def check_urdf_inertias(path: Path) -> dict[str, str]:
+def check_urdf_checkss(path: Path) -> dict[str, str]:
     """Every link's inertial element in the URDF at ``path``: a number that does not read or is out of
     range is a ``LegError`` naming the file, the link and the value; returns the links whose inertia
     no real body has, with the reason (the caller decides by where they are)."""
+    if path.stat().st_size > MAX_URDF_BYTES:
+        raise LegError(f"urdf {path.name}: {path.stat().st_size:,} bytes; the limit is {MAX_URDF_BYTES:,}")
     try:
         root = ET.parse(path).getroot()
     except ET.ParseError as err:
         raise LegError(f"urdf {path.name}: not well-formed XML ({err})") from None
+    joints = root.findall("joint")
+    if len(joints) > MAX_JOINTS:
+        raise LegError(f"urdf {path.name}: has {len(joints)} joints; the limit is {MAX_JOINTS}")
+    for joint in joints:
+        where = f"urdf {path.name}: joint {joint.get('name')!r}"
+        for tag, attr in (("origin", "xyz"), ("origin", "rpy"), ("axis", "xyz")):
+            v = _vector(joint.find(tag), attr, f"{where} <{tag}>")
+            if np.abs(v).max(initial=0.0) > MAX_OFFSET:
+                raise LegError(f"{where} <{tag}>: {attr} = {v.tolist()} is more than {MAX_OFFSET:g} from zero")
+        axis = joint.find("axis")
+        moving = joint.get("type") in ("revolute", "continuous", "prismatic")
+        if moving and axis is not None and axis.get("xyz") is not None and not np.linalg.norm(_vector(axis, "xyz", where)) > 1e-12:
+            raise LegError(f"{where} <axis>: xyz = {axis.get('xyz')!r} has zero length")
     out = {}
     for link in root.iter("link"):
         why = check_inertial(link, f"urdf {path.name}: link {link.get('name')!r}")
