@@ -16,7 +16,7 @@ Units: SI, with angles in degrees at this edge (YAML, arguments, results); radia
 """
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +24,7 @@ import numpy as np
 from legopt._version import __version__
 from legopt.core.leg import LegError
 from legopt.output.export import check_destination
+from legopt.output.files import exclusive as output_folder
 from legopt.output.export import export as _export
 from legopt.output.params import ParamSet
 from legopt.output.params import read_params as _read_params
@@ -38,7 +39,7 @@ from legopt.solving.solution import Solution
 from legopt.solving.solution import solve as _solve
 
 __all__ = ["__version__", "load", "evaluate", "sweep", "batch_R", "solve", "export", "read_params", "write_sweep",
-           "check_destination", "bundled_names", "Problem", "Evaluation", "Solution", "ParamSet",
+           "check_destination", "output_folder", "bundled_names", "Problem", "Evaluation", "Solution", "ParamSet",
            "ProblemError", "LegError", "NO_VALUE"]
 
 
@@ -82,11 +83,14 @@ def batch_R(problem: Problem, X: np.ndarray, *, scenario: int = 0, jit: bool = F
     return _ev.batch_R(problem, names, X.T, scenario, jit=jit)
 
 
-def solve(problem: Problem, *, starts: int = 1, seed: int = 0, ipopt: Mapping | None = None) -> Solution:
+def solve(problem: Problem, *, starts: int = 1, seed: int = 0, ipopt: Mapping | None = None,
+          cancelled: Callable[[], bool] | None = None) -> Solution:
     """Minimise the worst-case σ_max by IPOPT from ``starts`` seeded starting points (the problem's
-    own first), each result re-verified on the independent joint-space route with a numpy SVD.
-    ``Solution.status`` is 'solved', 'failed' or 'infeasible', said plainly."""
-    return _solve(problem, starts=starts, seed=seed, ipopt=dict(ipopt) if ipopt else None)
+    own first), each result re-verified on the independent joint-space route with a numpy SVD and
+    certified first-order stationary.  ``Solution.status`` is 'solved', 'failed' or 'infeasible',
+    said plainly, with ``status_basis`` saying why.  ``cancelled()`` is asked before each IPOPT run
+    (a stop raises ``KeyboardInterrupt``)."""
+    return _solve(problem, starts=starts, seed=seed, ipopt=dict(ipopt) if ipopt else None, cancelled=cancelled)
 
 
 def export(solution: Solution, out: str | Path, *, force: bool = False) -> list[Path]:

@@ -6,7 +6,10 @@ Exit status: 0 success (for solve: solved), 1 a solve that failed or was infeasi
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import os
+import signal
 import sys
 import warnings
 from collections.abc import Sequence
@@ -95,7 +98,7 @@ def cmd_evaluate(args) -> int:
     problem = _evaluated_problem(args)
     ev = legopt.evaluate(problem)
     if args.json:
-        print(json.dumps({"problem": problem.name, **ev.as_json()}))
+        print(json.dumps({"problem": problem.name, **ev.as_json()}, allow_nan=False))
         return 0
     block = "in-plane 2×2 block of R" if ev.planar else "R (3×3)"
     for sc in ev.scenarios:
@@ -127,8 +130,10 @@ def _over(text: str) -> tuple[str, np.ndarray]:
 def cmd_sweep(args) -> int:
     problem = _evaluated_problem(args)
     key, xs = _over(args.over)
-    sig = legopt.sweep(problem, key, xs, source="--over")
-    csv, png = legopt.write_sweep(problem, key, xs, sig, Path(args.out), settings=_settings(args.set))
+    sig = legopt.sweep(problem, key, xs, source="--over")           # validates every point first
+    _stop_if_signalled()
+    with legopt.output_folder(_out(args.out)):
+        csv, png = legopt.write_sweep(problem, key, xs, sig, Path(args.out), settings=_settings(args.set))
     i = int(np.argmin(sig))
     print(f"wrote {csv} and {png}: {len(xs)} points, "
           f"min sigma_max = {sig[i]:.6e} at {key} = {xs[i]:g} {problem.unit(key)}".rstrip())
@@ -166,25 +171,35 @@ def _print_solution(sol) -> None:
         print(f"  constraint {c.label}: {c.lhs:.8g} vs {c.rhs:.8g} ({state})")
 
 
+def _out(text: str) -> Path:
+    """``--out``'s folder; an empty one is an error here, not silently the current folder."""
+    if not text.strip():
+        raise ProblemError("--out", "output folder", text, "is empty; name a folder")
+    return Path(text)
+
+
 def cmd_solve(args) -> int:
     problem = _solved_problem(args)
     if not problem.free:
         raise ProblemError(problem.source, "parameters", NO_VALUE,
                            "no free parameters to optimise (give one {min, max}); use `legopt evaluate`")
-    if args.out:
-        try:
-            legopt.check_destination(Path(args.out), problem, force=args.force)   # refuse before the work, not after
-        except ProblemError as err:
-            raise ProblemError(err.source, "--out", err.value, f"{err.why} (--force)") from None
-    sol = legopt.solve(problem, starts=args.starts, seed=args.seed)
-    if args.out:
-        legopt.export(sol, Path(args.out), force=args.force)
+    folder = legopt.output_folder(_out(args.out)) if args.out is not None else contextlib.nullcontext()
+    with folder:                                           # locked, recovered and checked before the work
+        if args.out is not None:
+            try:
+                legopt.check_destination(Path(args.out), problem, force=args.force)
+            except ProblemError as err:
+                raise ProblemError(err.source, "--out", err.value, f"{err.why} (--force)") from None
+        sol = legopt.solve(problem, starts=args.starts, seed=args.seed, cancelled=lambda: bool(_signalled))
+        _stop_if_signalled()
+        if args.out is not None:
+            legopt.export(sol, Path(args.out), force=args.force)
     if args.json:
-        print(json.dumps(sol.as_json()))
+        print(json.dumps(sol.as_json(), allow_nan=False))
     else:
         _print_solution(sol)
-        if args.out:
-            print(f"wrote {args.out}/")
+        if args.out is not None:
+            print(f"wrote {Path(args.out)}{os.sep}")
     return 0 if sol.status == "solved" else 1
 
 
@@ -223,17 +238,49 @@ def _one_line_warning(message, category, filename, lineno, file=None, line=None)
     print(f"legopt: warning: {message}", file=sys.stderr)
 
 
+_signalled: list[int] = []
+
+
+def _on_signal(signum, frame) -> None:
+    """SIGINT or SIGTERM: remember it and stop at once (IPOPT may swallow the exception; the flag is
+    checked again before anything is exported)."""
+    if not _signalled:
+        _signalled.append(signum)
+        raise KeyboardInterrupt
+
+
+def _stop_if_signalled() -> None:
+    if _signalled:
+        raise KeyboardInterrupt
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     warnings.showwarning = _one_line_warning
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, _on_signal)
     args = build_parser().parse_args(argv)
     try:
         return args.run(args)
     except (ProblemError, LegError) as err:
+        if _signalled:
+            return _interrupted()
         print(f"legopt: error: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        return _interrupted()
+    except RuntimeError:
+        if _signalled:                      # CasADi turns an interrupt inside IPOPT into a RuntimeError
+            return _interrupted()
+        raise
     except BrokenPipeError:            # `legopt … | head`: the reader left; not an error of ours
         sys.stderr.close()
         return 0
+
+
+def _interrupted() -> int:
+    signum = _signalled[0] if _signalled else signal.SIGINT
+    print(f"legopt: interrupted by {signal.Signals(signum).name}; nothing was exported", file=sys.stderr)
+    return 128 + int(signum)
 
 
 if __name__ == "__main__":

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import hashlib
+import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -9,6 +10,7 @@ from pathlib import Path
 
 from legopt._version import __version__
 from legopt.core import ops
+from legopt.output.files import JOURNAL, exclusive
 from legopt.problem.loading import read_file
 from legopt.problem.problem import NO_VALUE, Problem, ProblemError
 from legopt.problem.yamlread import read_yaml
@@ -77,6 +79,9 @@ class ParamSet:
 
 def _document(path: Path) -> dict:
     source = str(path)
+    if (Path(path).parent / JOURNAL).is_file():           # an export was interrupted there: finish it first
+        with exclusive(Path(path).parent):
+            pass
     doc = read_yaml(read_file(Path(path), source), source)
     if not isinstance(doc, dict) or not isinstance(doc.get("parameters"), dict):
         raise ProblemError(source, "parameters", None, "not a legopt params.yaml (no parameters mapping)")
@@ -112,12 +117,20 @@ def read_params(path: Path, problem: Problem) -> ParamSet:
 
 
 def owner(out: Path) -> str | None:
-    """The problem whose results folder ``out`` is (from its params.yaml), or None."""
+    """The problem whose results folder ``out`` is (from its params.yaml, else its result.json), or
+    None; a file that cannot be read names itself."""
     f = Path(out) / "params.yaml"
-    if not f.is_file():
-        return None
-    try:
-        doc = read_yaml(read_file(f, str(f)), str(f))
-    except ProblemError:
-        return "(unreadable params.yaml)"
-    return str(doc.get("problem"))[:200] if isinstance(doc, dict) else "(unreadable params.yaml)"
+    if f.is_file():
+        try:
+            doc = read_yaml(read_file(f, str(f)), str(f))
+        except ProblemError:
+            return "(unreadable params.yaml)"
+        return str(doc.get("problem"))[:200] if isinstance(doc, dict) else "(unreadable params.yaml)"
+    r = Path(out) / "result.json"
+    if r.is_file():
+        try:
+            doc = json.loads(read_file(r, str(r)))
+        except (ProblemError, ValueError):
+            return "(unreadable result.json)"
+        return str(doc.get("problem"))[:200] if isinstance(doc, dict) else "(unreadable result.json)"
+    return None

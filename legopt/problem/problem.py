@@ -252,7 +252,7 @@ class Problem:
                 scenarios.append(s)
         return replace(self, values=values, free=tuple(p for p in self.free if p.name not in fixed),
                        expressions=tuple((n, e) for n, e in self.expressions if n not in fixed),
-                       scenarios=tuple(scenarios))
+                       scenarios=tuple(scenarios)).check_numbers()
 
     def with_scenarios(self, rows: list[Mapping[str, float]], *, source: str) -> "Problem":
         """The same problem landing in the scenarios ``rows`` (each a mapping of fixed parameters to
@@ -271,7 +271,7 @@ class Problem:
             scenarios.append(MappingProxyType({k: float(v) for k, v in row.items()}))
         if not scenarios:
             raise ProblemError(source, "scenarios", NO_VALUE, "must name at least one scenario")
-        return replace(self, scenarios=tuple(scenarios))
+        return replace(self, scenarios=tuple(scenarios)).check_numbers()
 
     def scenario_values(self, name: str) -> tuple[float, ...]:
         """The values the scenarios give parameter ``name`` (empty if none of them sets it)."""

@@ -4,6 +4,7 @@ optimum, and a JSON-ready summary.  Reports and exports build on ``Solution``; n
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -190,7 +191,7 @@ class Attempt:
         return self.verification.feasible and self.certificate.certified
 
 
-def _attempt(tr: Transcription, z0: np.ndarray, index: int) -> Attempt:
+def _attempt(tr: Transcription, z0: np.ndarray, index: int, cancelled: Callable[[], bool]) -> Attempt:
     """IPOPT from z0; while the point it returns is not verified feasible and certified, up to
     ``RESTARTS`` more runs from that point, each with its own t_s.  A fresh t_s restores the bound's
     precision near σ = 0, where the first t_s (scaled to the start) leaves t too coarse, and a fresh
@@ -198,6 +199,8 @@ def _attempt(tr: Transcription, z0: np.ndarray, index: int) -> Attempt:
     runs: list[Start] = []
     z = z0
     for _ in range(1 + RESTARTS):
+        if cancelled():
+            raise KeyboardInterrupt
         run = run_start(tr, z, index)
         runs.append(run)
         values = run.values(tr)
@@ -209,18 +212,20 @@ def _attempt(tr: Transcription, z0: np.ndarray, index: int) -> Attempt:
 
 
 def solve(problem: Problem, *, starts: int = 1, seed: int = 0, ipopt: dict | None = None,
-          transcription: Transcription | None = None) -> Solution:
+          transcription: Transcription | None = None, cancelled: Callable[[], bool] | None = None) -> Solution:
     """Solve from ``starts`` seeded starting points (the problem's own first) and keep the best
     accepted one.  'solved' means verified feasible on the independent route and certified
     first-order stationary (``legopt.solving.certificate``), whatever IPOPT's status, which is
     reported beside it; 'infeasible' when IPOPT declared every start infeasible and each returned
-    point does violate a constraint; otherwise 'failed'."""
+    point does violate a constraint; otherwise 'failed'.  ``cancelled`` is asked before every IPOPT
+    run; when it says so the solve stops with ``KeyboardInterrupt``."""
+    cancelled = cancelled or (lambda: False)
     if starts < 1:
         raise ValueError(f"solve: starts must be at least 1, not {starts}")
     t0 = time.perf_counter()
     tr = transcription or transcribe(problem, ipopt=ipopt)
     build = time.perf_counter() - t0
-    attempts = [_attempt(tr, z0, i) for i, z0 in enumerate(start_points(tr, starts, seed))]
+    attempts = [_attempt(tr, z0, i, cancelled) for i, z0 in enumerate(start_points(tr, starts, seed))]
     ok = tuple(a.accepted for a in attempts)
     if any(ok):
         i = min((i for i in range(len(attempts)) if ok[i]), key=lambda i: attempts[i].verification.sigma_max)

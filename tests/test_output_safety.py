@@ -1,0 +1,149 @@
+"""Output folders: checked before any work, written by one run at a time, and old-complete or
+new-complete after a SIGKILL at any step of the commit or a SIGINT/SIGTERM at any moment."""
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+from legopt.output.export import FILES
+
+PY = sys.executable
+
+
+def legopt(*args, cwd, **kw):
+    return subprocess.run([PY, "-m", "legopt", *args], capture_output=True, text=True, cwd=cwd, **kw)
+
+
+def one_clean_line(r, code=2):
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == code and len(lines) == 1 and "Traceback" not in r.stderr, (r.returncode, r.stderr)
+    return lines[0]
+
+
+@pytest.mark.parametrize("case", ["file", "below_file", "dangling", "loop", "long_name", "proc", "empty"])
+def test_a_bad_output_folder_is_refused_before_solving(case, tmp_path):
+    out = {"file": "f", "below_file": "f/sub", "dangling": "dangling", "loop": "loop", "long_name": "x" * 300,
+           "proc": "/proc/legopt-cannot", "empty": ""}[case]
+    (tmp_path / "f").write_text("a file")
+    os.symlink(tmp_path / "missing", tmp_path / "dangling")
+    os.symlink(tmp_path / "loop", tmp_path / "loop")
+    t0 = time.perf_counter()
+    r = legopt("solve", "knee-extension", "--starts", "40", "--out", out, cwd=tmp_path)
+    line = one_clean_line(r)
+    assert "output folder" in line or "--out" in line
+    assert time.perf_counter() - t0 < 3.0 and r.stdout == ""        # refused before 40 starts were solved
+    assert (tmp_path / "f").read_text() == "a file"
+
+
+def test_another_problems_result_json_alone_is_not_overwritten_without_force(tmp_path):
+    (tmp_path / "o").mkdir()
+    (tmp_path / "o" / "result.json").write_text(json.dumps({"problem": "ideal-leg"}))
+    line = one_clean_line(legopt("solve", "knee-extension", "--out", "o", cwd=tmp_path))
+    assert "holds results of problem 'ideal-leg'" in line
+    assert json.loads((tmp_path / "o" / "result.json").read_text()) == {"problem": "ideal-leg"}
+
+
+def test_a_folder_being_written_is_refused_in_one_line_before_solving(tmp_path):
+    import legopt as api
+    with api.output_folder(tmp_path / "o"):
+        t0 = time.perf_counter()
+        r = legopt("solve", "knee-extension", "--starts", "40", "--out", "o", cwd=tmp_path)
+        assert "being written by another legopt run" in one_clean_line(r)
+        assert time.perf_counter() - t0 < 3.0
+    assert list((tmp_path / "o").iterdir()) == []
+
+
+def test_two_exports_started_together_one_wins_one_is_refused(tmp_path):
+    procs = [subprocess.Popen([PY, "-m", "legopt", "solve", "knee-extension", "--starts", "3", "--out", "o"],
+                              cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    results = [(p.wait(timeout=120), p.stderr.read()) for p in procs]
+    assert sorted(code for code, _ in results) == [0, 2], results
+    assert any("being written by another legopt run" in err for _, err in results)
+    assert_complete(tmp_path / "o")
+
+
+def fingerprint(folder: Path) -> str:
+    """The σ_max of a complete export, the same in params.yaml, result.json and report.md."""
+    import yaml
+    res = json.loads((folder / "result.json").read_text())
+    params = yaml.safe_load((folder / "params.yaml").read_text())
+    assert params["sigma_max"] == res["sigma_max"]
+    assert f"{res['sigma_max']:.6e}" in (folder / "report.md").read_text()
+    return f"{res['sigma_max']:.12e}"
+
+
+def assert_complete(folder: Path) -> str:
+    names = {p.name for p in folder.iterdir()}
+    assert set(FILES) <= names, names
+    hidden = [n for n in names if n.startswith(".")]
+    assert hidden == [], hidden
+    return fingerprint(folder)
+
+
+KILLER = textwrap.dedent("""
+    import os, signal, sys
+    k, out = int(sys.argv[1]), os.path.abspath(sys.argv[2])
+    real, count = os.replace, [0]
+    def replace(a, b, *args, **kw):          # SIGKILL this process at the k-th rename inside the folder
+        if os.path.abspath(str(a)).startswith(out + os.sep):
+            count[0] += 1
+            if count[0] == k:
+                os.kill(os.getpid(), signal.SIGKILL)
+        return real(a, b, *args, **kw)
+    os.replace = replace
+    from legopt.cli import main
+    sys.exit(main(["solve", "ideal-leg", "--out", out]))
+""")
+
+
+@pytest.fixture(scope="module")
+def old_set(tmp_path_factory):
+    d = tmp_path_factory.mktemp("old")
+    assert legopt("solve", "ideal-leg", "--set", "m1=1.9", "--out", "o", cwd=d).returncode == 0
+    return d / "o", assert_complete(d / "o")
+
+
+def test_sigkill_at_every_step_of_the_commit_leaves_old_or_new_after_the_next_run(old_set, tmp_path):
+    old, old_print = old_set
+    outcomes = {}
+    steps = 1 + 2 * len(FILES) + 1             # the journal, each old file aside, each new file in, and past the end
+    for k in range(1, steps + 1):
+        d = tmp_path / f"k{k}"
+        shutil.copytree(old, d)
+        r = subprocess.run([PY, "-c", KILLER, str(k), str(d)], capture_output=True, text=True, cwd=tmp_path)
+        killed = r.returncode == -signal.SIGKILL
+        assert killed or (k == steps and r.returncode == 0), (k, r.returncode, r.stderr[-500:])
+        nxt = legopt("evaluate", "ideal-leg", "--params", str(d / "params.yaml"), "--json", cwd=tmp_path)   # the next run
+        assert nxt.returncode == 0, nxt.stderr
+        legopt("sweep", "fig3", "--over", "ankle_angle=80:100:3", "--out", str(d), cwd=tmp_path)         # a writing run cleans
+        for extra in d.glob("fig3-sweep-*"):
+            extra.unlink()
+        outcomes[k] = "old" if assert_complete(d) == old_print else "new"
+    assert set(outcomes.values()) == {"old", "new"}, outcomes      # both sides of the commit point were hit
+    assert outcomes[1] == "old" and outcomes[steps] == "new"
+
+
+@pytest.mark.parametrize("signame, code", [("SIGINT", 130), ("SIGTERM", 143)])
+@pytest.mark.parametrize("delay", [0.4, 1.2, 2.5])
+def test_a_signal_stops_the_work_exports_nothing_and_says_so(old_set, tmp_path, signame, code, delay):
+    old, old_print = old_set
+    d = tmp_path / "o"
+    shutil.copytree(old, d)
+    p = subprocess.Popen([PY, "-m", "legopt", "solve", "ideal-leg", "--starts", "200", "--out", str(d)],
+                         cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(delay)
+    p.send_signal(getattr(signal, signame))
+    rc = p.wait(timeout=60)
+    err = p.stderr.read()
+    assert rc == code, (rc, err)
+    lines = err.strip().splitlines()          # ours, after at most CasADi's own one-line warning from inside IPOPT
+    assert 1 <= len(lines) <= 2 and lines[-1] == f"legopt: interrupted by {signame}; nothing was exported", err
+    assert "Traceback" not in err
+    assert assert_complete(d) == old_print
