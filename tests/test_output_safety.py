@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 
+from legopt import output_folder
 from legopt.output.export import FILES
 
 PY = sys.executable
@@ -90,14 +91,20 @@ def assert_complete(folder: Path) -> str:
 KILLER = textwrap.dedent("""
     import os, signal, sys
     k, out = int(sys.argv[1]), os.path.abspath(sys.argv[2])
-    real, count = os.replace, [0]
-    def replace(a, b, *args, **kw):          # SIGKILL this process at the k-th rename inside the folder
+    real_replace, real_unlink, count = os.replace, os.unlink, [0]
+    def step():                              # SIGKILL this process at the k-th step of the commit
+        count[0] += 1
+        if count[0] == k:
+            os.kill(os.getpid(), signal.SIGKILL)
+    def replace(a, b, *args, **kw):          # a rename inside the folder
         if os.path.abspath(str(a)).startswith(out + os.sep):
-            count[0] += 1
-            if count[0] == k:
-                os.kill(os.getpid(), signal.SIGKILL)
-        return real(a, b, *args, **kw)
-    os.replace = replace
+            step()
+        return real_replace(a, b, *args, **kw)
+    def unlink(p, *args, **kw):              # removing the journal: the commit point
+        if os.path.abspath(str(p)) == os.path.join(out, ".legopt-commit.json"):
+            step()
+        return real_unlink(p, *args, **kw)
+    os.replace, os.unlink = replace, unlink
     from legopt.cli import main
     sys.exit(main(["solve", "ideal-leg", "--out", out]))
 """)
@@ -113,7 +120,7 @@ def old_set(tmp_path_factory):
 def test_sigkill_at_every_step_of_the_commit_leaves_old_or_new_after_the_next_run(old_set, tmp_path):
     old, old_print = old_set
     outcomes = {}
-    steps = 1 + 2 * len(FILES) + 1             # the journal, each old file aside, each new file in, and past the end
+    steps = 1 + 2 * len(FILES) + 1 + 1         # the journal, each old file aside, each new file in, the commit point, past the end
     for k in range(1, steps + 1):
         d = tmp_path / f"k{k}"
         shutil.copytree(old, d)
@@ -122,12 +129,13 @@ def test_sigkill_at_every_step_of_the_commit_leaves_old_or_new_after_the_next_ru
         assert killed or (k == steps and r.returncode == 0), (k, r.returncode, r.stderr[-500:])
         nxt = legopt("evaluate", "ideal-leg", "--params", str(d / "params.yaml"), "--json", cwd=tmp_path)   # the next run
         assert nxt.returncode == 0, nxt.stderr
-        legopt("sweep", "fig3", "--over", "ankle_angle=80:100:3", "--out", str(d), cwd=tmp_path)         # a writing run cleans
-        for extra in d.glob("fig3-sweep-*"):
-            extra.unlink()
+        with output_folder(d):                 # what every writing run does first: recover, clear stale staging
+            pass
         outcomes[k] = "old" if assert_complete(d) == old_print else "new"
-    assert set(outcomes.values()) == {"old", "new"}, outcomes      # both sides of the commit point were hit
-    assert outcomes[1] == "old" and outcomes[steps] == "new"
+    # before the commit point (every rename, the last new file not yet in) the next run rolls back;
+    # at the commit point (every new file in, the journal not yet gone) it rolls forward
+    assert all(outcomes[k] == "old" for k in range(1, steps - 1)), outcomes
+    assert outcomes[steps - 1] == "new" and outcomes[steps] == "new", outcomes
 
 
 @pytest.mark.parametrize("signame, code", [("SIGINT", 130), ("SIGTERM", 143)])

@@ -137,8 +137,9 @@ def read_yaml(text: str, source: str) -> object:
     """Parse ``text`` with the limits above; any failure is one ``ProblemError`` naming where."""
     if len(text.encode("utf-8", "surrogatepass")) > MAX_BYTES:
         raise ProblemError(source, "(file)", NO_VALUE, f"is larger than the limit of {MAX_BYTES:,} bytes")
-    loader = _Loader(text)
+    loader = None
     try:
+        loader = _Loader(text)                  # the reader checks the characters here (a NUL byte fails)
         data = loader.get_single_data()
     except _Limit as err:
         raise ProblemError(source, _where(err.mark), NO_VALUE, f"{err.what}; the limit keeps hostile files cheap") from None
@@ -150,6 +151,7 @@ def read_yaml(text: str, source: str) -> object:
     except RecursionError:
         raise ProblemError(source, "(file)", NO_VALUE, f"nested too deeply (more than {MAX_DEPTH} levels)") from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
     _check_text(data, source)
     return data
