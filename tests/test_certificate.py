@@ -75,7 +75,7 @@ def test_min_norm_kkt_closed_forms():
     assert abs(min_norm_kkt(G, np.zeros((2, 0))) - np.sqrt(2.0)) < 1e-12
     A = np.array([[0.0], [-1.0]])                      # a constraint pushing along −e2 cancels the e2 part
     r = min_norm_kkt(G, A)                             # an upper bound by construction (a feasible θ, μ)
-    assert 1.0 <= r < 1.0 + 1e-9
+    assert r >= 1.0 and r - 1.0 < 1e-9
 
 
 def independent_search(problem, n_grid=9):

@@ -152,6 +152,6 @@ def test_a_signal_stops_the_work_exports_nothing_and_says_so(old_set, tmp_path, 
     err = p.stderr.read()
     assert rc == code, (rc, err)
     lines = err.strip().splitlines()          # ours, after at most CasADi's own one-line warning from inside IPOPT
-    assert 1 <= len(lines) <= 2 and lines[-1] == f"legopt: interrupted by {signame}; nothing was exported", err
+    assert len(lines) in (1, 2) and lines[-1] == f"legopt: interrupted by {signame}; nothing was exported", err
     assert "Traceback" not in err
     assert assert_complete(d) == old_print

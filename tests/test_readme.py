@@ -28,3 +28,19 @@ def test_help_lists_the_public_api():
     text = pydoc.render_doc(legopt, renderer=pydoc.plaintext)
     for name in ("load", "evaluate", "sweep", "batch_R", "solve", "export", "read_params"):
         assert f"\n    {name}(" in text, name
+
+
+def yaml_problem_blocks() -> list[str]:
+    text = README.read_text(encoding="utf-8")
+    return [b for b in re.findall(r"```ya?ml\n(.*?)```", text, flags=re.S) if re.search(r"^leg:", b, flags=re.M)]
+
+
+def test_every_yaml_problem_in_the_readme_loads_and_evaluates(tmp_path):
+    import legopt
+    blocks = yaml_problem_blocks()
+    assert len(blocks) >= 3
+    for i, block in enumerate(blocks):
+        f = tmp_path / f"block{i}.yaml"
+        f.write_text(block)
+        problem = legopt.load(str(f))
+        assert legopt.evaluate(problem).sigma_max >= 0.0
