@@ -25,7 +25,7 @@ ALLOWED = {
     "__main__": {"cli"},
 }
 # modules that checks/ must not use: it is the independent route to what they compute
-CHECKS_FORBIDDEN = {"legopt.core.shock", "legopt.core.spatial"}
+CHECKS_FORBIDDEN = {"legopt.core.shock", "legopt.core.spatial", "legopt.core.mobility"}
 
 
 def layer_of(path: Path, root: Path) -> str:
