@@ -151,24 +151,38 @@ def _positive_int(text: str) -> int:
 
 
 def _print_solution(sol) -> None:
-    p, v = sol.problem, sol.verification
+    p, v, base = sol.problem, sol.verification, sol.baseline
     print(f"{p.name}: {sol.status.upper()} — IPOPT: {sol.best.ipopt_status}, {sol.best.iterations} iterations, "
           f"{sol.best.seconds * 1000:.1f} ms; {sol.converged_count} of {len(sol.starts)} starts accepted")
     print(f"  because: {sol.status_basis}")
     block = "in-plane 2×2 block of R" if sol.planar else "3×3 R"
-    print(f"worst-case shock sigma_max = {sol.sigma_max:.6e} ({block}, verified on the joint-space route; "
-          f"solver bound sqrt(t) = {sol.solver_bound:.6e}, t − sigma_max² = {sol.bound_gap:.1e})")
+    change = f" ({100 * (sol.sigma_max / base.sigma_max - 1):+.1f} %)" if base.sigma_max > 0 else ""
+    print(f"worst-case shock sigma_max = {sol.sigma_max:.6e}{change} from the baseline's {base.sigma_max:.6e} "
+          f"({block}, verified on the joint-space route; solver bound sqrt(t) = {sol.solver_bound:.6e}, "
+          f"t − sigma_max² = {sol.bound_gap:.1e})")
     if len(p.scenarios) > 1:
         for s, sig in zip(p.scenarios, v.sigma):
             print(f"  scenario {', '.join(f'{k} = {x:g} {p.unit(k)}'.rstrip() for k, x in s.items())}: sigma_max = {sig:.6e}")
+    if len(sol.starts) > 1:
+        for i, (st, ok, r) in enumerate(zip(sol.starts, sol.converged, sol.restarts)):
+            again = f", {r} restart{'s' if r != 1 else ''}" if r else ""
+            print(f"  start {i + 1}: {'accepted' if ok else 'not accepted'} — IPOPT {st.ipopt_status}, "
+                  f"{st.iterations} iterations{again}, bound sqrt(t) = {np.sqrt(max(st.t, 0.0)):.6e}")
     print("free parameters:")
     for f in p.free:
         mark = "  (at a bound)" if f.name in v.at_bounds else ""
         value = f"{sol.values[f.name]:.8g} {p.unit(f.name)}".rstrip()
         print(f"  {f.name:<20} = {value:<18} in [{f.low:g}, {f.high:g}], start {f.init:g}{mark}")
-    for c in v.constraints:
+    shown = set()
+    for c in v.constraints:            # each in its own order (lhs ≤ rhs), once if the scenarios agree
+        key = (c.label.split(" (scenario ")[0], round(c.lhs, 12), round(c.rhs, 12))
+        if key in shown:
+            continue
+        shown.add(key)
         state = "active" if c.active else ("ok" if c.satisfied else "VIOLATED")
-        print(f"  constraint {c.label}: {c.lhs:.8g} vs {c.rhs:.8g} ({state})")
+        label = key[0] if sum(1 for d in v.constraints if d.label.split(" (scenario ")[0] == key[0]
+                              and (round(d.lhs, 12), round(d.rhs, 12)) == key[1:]) > 1 else c.label
+        print(f"  constraint {label}: {c.lhs:.8g} {'==' if c.equality else '<='} {c.rhs:.8g} ({state})")
 
 
 def _out(text: str) -> Path:
@@ -205,6 +219,7 @@ def cmd_solve(args) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     ap = _Parser(prog="legopt", description="Design robot legs that transmit the least landing shock.")
+    ap.add_argument("--version", action="version", version=f"legopt {legopt.__version__}")
     sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
     sub.add_parser("list", help="list the bundled problems").set_defaults(run=cmd_list)
 
@@ -220,7 +235,8 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--json", action="store_true", help="print one JSON object")
     ev.set_defaults(run=cmd_evaluate)
     sw = with_problem("sweep", "σ_max against one parameter: a CSV and a PNG")
-    sw.add_argument("--over", required=True, metavar="KEY=START:STOP:COUNT")
+    sw.add_argument("--over", required=True, metavar="KEY=START:STOP:COUNT",
+                    help="the parameter to sweep, from START to STOP (user units: degrees for angles) in COUNT points")
     sw.add_argument("--out", default=".", metavar="DIR", help="output folder (default: .)")
     sw.set_defaults(run=cmd_sweep)
     so = with_problem("solve", "find the design with the least worst-case shock (IPOPT)")

@@ -167,3 +167,26 @@ def test_list_without_the_urdf_extra_names_what_is_missing(monkeypatch, capsys):
     line = next(l for l in out.splitlines() if l.startswith("solo12-stance"))
     assert "(unavailable)" in line and "pip install 'legopt[urdf]'" in line
     assert any(l.startswith("ideal-leg") and "three-link" in l for l in out.splitlines())
+
+
+def test_solve_text_reads_in_order_with_the_baseline_and_every_start(tmp_path):
+    f = tmp_path / "chain.yaml"
+    f.write_text("leg: {template: three-link}\nparameters:\n  a1: {min: 0.15, max: 0.25, init: 0.2}\n"
+                 "  b1: {min: 0.02, max: 0.1, init: 0.05}\nconstraints: ['0.26 <= a1 + b1 <= 0.28', 'leg_mass <= 7']\n"
+                 "scenarios: {ankle_angle: [80, 100]}\n")
+    r = legopt("solve", str(f), "--starts", "2", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    out = r.stdout
+    import re
+    m = re.search(r"sigma_max = (\S+) \(([-+]\d+\.\d) %\) from the baseline's (\S+)", out)
+    assert m and abs(100 * (float(m[1]) / float(m[3]) - 1) - float(m[2])) < 0.051
+    assert out.count("\n  start ") == 2
+    rows = [line for line in out.splitlines() if line.startswith("  constraint ")]
+    assert rows[0].endswith("0.26 <= 0.26 (active)") and rows[1].endswith("0.26 <= 0.28 (ok)")
+    assert sum("leg_mass" in row for row in rows) == 1           # the same in both scenarios: once
+
+
+def test_version_flag():
+    r = subprocess.run([sys.executable, "-m", "legopt", "--version"], capture_output=True, text=True)
+    from legopt import __version__
+    assert r.returncode == 0 and r.stdout.strip() == f"legopt {__version__}"
