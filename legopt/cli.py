@@ -6,6 +6,7 @@ Exit status: 0 success (for solve: solved), 1 a solve that failed or was infeasi
 from __future__ import annotations
 
 import argparse
+import collections
 import contextlib
 import json
 import os
@@ -173,15 +174,16 @@ def _print_solution(sol) -> None:
         mark = "  (at a bound)" if f.name in v.at_bounds else ""
         value = f"{sol.values[f.name]:.8g} {p.unit(f.name)}".rstrip()
         print(f"  {f.name:<20} = {value:<18} in [{f.low:g}, {f.high:g}], start {f.init:g}{mark}")
+    def row(c):                        # a constraint's text without its scenario, and its values
+        return c.label.split(" (scenario ")[0], round(c.lhs, 12), round(c.rhs, 12)
+    repeats = collections.Counter(row(c) for c in v.constraints)
     shown = set()
     for c in v.constraints:            # each in its own order (lhs ≤ rhs), once if the scenarios agree
-        key = (c.label.split(" (scenario ")[0], round(c.lhs, 12), round(c.rhs, 12))
-        if key in shown:
+        if row(c) in shown:
             continue
-        shown.add(key)
+        shown.add(row(c))
         state = "active" if c.active else ("ok" if c.satisfied else "VIOLATED")
-        label = key[0] if sum(1 for d in v.constraints if d.label.split(" (scenario ")[0] == key[0]
-                              and (round(d.lhs, 12), round(d.rhs, 12)) == key[1:]) > 1 else c.label
+        label = row(c)[0] if repeats[row(c)] > 1 else c.label
         print(f"  constraint {label}: {c.lhs:.8g} {'==' if c.equality else '<='} {c.rhs:.8g} ({state})")
 
 

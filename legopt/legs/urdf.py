@@ -2,9 +2,10 @@
 
 A leg is the chain of revolute joints from the URDF's root link (the torso, a free-flyer) to a foot
 frame, at a configuration given joint by joint; the rest of the robot (the torso and the other limbs,
-with the named stance feet in point contact) is folded into the torso's articulated inertia by eq.
-(5).  Pinocchio parses the URDF (fixed joints merged into their parents) and gives the kinematics at
-each configuration, numerically; legopt then builds the leg's bodies in the world frame (the base
+with the named stance feet in point contact) is folded into the torso's mobility, eq. (5) without its
+outer inverse (``legopt.core.mobility``), so the torso may keep any number of freedoms.  Pinocchio
+parses the URDF (fixed joints merged into their parents) and gives the kinematics at each
+configuration, numerically; legopt then builds the leg's bodies in the world frame (the base
 frame at impact) so that design parameters — added parts, rotor inertias and gear ratios, mass
 scales — may be CasADi symbols.  The independent route through Pinocchio's ``crba`` lives in
 ``legopt.checks.pinocchio``.

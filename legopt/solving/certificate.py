@@ -14,7 +14,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import casadi as ca
 import numpy as np
 
 from legopt.solving.nlp import Transcription
@@ -105,10 +104,7 @@ def _sigma_gradients(tr: Transcription, z: np.ndarray) -> tuple[np.ndarray, floa
     """The sampled generalised gradients of σ_max (columns, per unit z), σ_max, the active scenarios and
     the multiplicity of each one's largest eigenvalue."""
     m, n = tr.m, tr.n_free
-    zs = ca.SX.sym("z", n)
-    Rs = tr.R_all(zs)
-    J = ca.Function("dR", [zs], [Rs, ca.jacobian(ca.vec(Rs), zs)])
-    R_all, dR = (np.asarray(v, float) for v in J(z))
+    R_all, dR = (np.asarray(v, float) for v in tr.dR_all(z))
     K = R_all.shape[1] // m
     Ms = [R_all[:, k * m:(k + 1) * m].T @ R_all[:, k * m:(k + 1) * m] for k in range(K)]
     F = max(float(np.linalg.eigvalsh(M)[-1]) for M in Ms)
@@ -138,10 +134,7 @@ def _active_constraints(tr: Transcription, z: np.ndarray) -> tuple[np.ndarray, l
     rows = [i for i, r in enumerate(tr.rows) if r.kind != "bound"]
     if not rows:
         return np.zeros((n, 0)), []
-    ws, ts = ca.MX.sym("w", n + 1), ca.MX.sym("t_s")
-    g = tr.nlp(ws, ts)[1]
-    f = ca.Function("g", [ws, ts], [g, ca.jacobian(g, ws)])
-    gv, Jg = (np.asarray(v, float) for v in f(np.concatenate([z, [1.0]]), 1.0))
+    gv, Jg = (np.asarray(v, float) for v in tr.dg(np.concatenate([z, [1.0]]), 1.0))
     gv = gv.ravel()
     cols, labels = [], []
     for i in rows:

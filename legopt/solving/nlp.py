@@ -101,7 +101,8 @@ class Transcription:
     """The NLP of one problem, with the index bookkeeping to go between parameters and w.
 
     ``R_all`` maps z to every scenario's reported R side by side (m × K·m); ``nlp`` maps (w, t_s) to
-    the objective and g as IPOPT sees them."""
+    the objective and g as IPOPT sees them; ``dR_all`` and ``dg`` add their derivatives, built once
+    here for ``legopt.solving.certificate``."""
 
     problem: Problem
     solver: ca.Function
@@ -112,6 +113,8 @@ class Transcription:
     rows: tuple[ConstraintRow, ...]
     R_all: ca.Function
     nlp: ca.Function
+    dR_all: ca.Function        # z → (R_all, ∂vec(R_all)/∂z), for the certificate
+    dg: ca.Function            # (w, t_s) → (g, ∂g/∂w), for the certificate
 
     def z_of(self, values: dict[str, float]) -> np.ndarray:
         out = []
@@ -198,8 +201,12 @@ def transcribe(problem: Problem, *, ipopt: dict | None = None) -> Transcription:
     solver = ca.nlpsol("legopt", "ipopt", nlp, opts)
     lbw = np.concatenate([np.zeros(n), [-np.inf]])     # τ ≥ λmax / t_s ≥ 0 follows from the minors
     ubw = np.concatenate([np.ones(n), [np.inf]])
+    zs = ca.SX.sym("z", n)
+    Rs = R_all(zs)
+    dR_all = ca.Function("dR_all", [zs], [Rs, ca.jacobian(ca.vec(Rs), zs)])
+    dg = ca.Function("dg", [w, TS], [G, ca.jacobian(G, w)])
     return Transcription(problem, solver, n, m, lbw, ubw, tuple(rows), R_all,
-                         ca.Function("nlp", [w, TS], [TAU, G], ["w", "t_s"], ["f", "g"]))
+                         ca.Function("nlp", [w, TS], [TAU, G], ["w", "t_s"], ["f", "g"]), dR_all, dg)
 
 
 @dataclass(frozen=True)
