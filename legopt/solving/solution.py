@@ -16,7 +16,6 @@ from legopt.solving.certificate import CERT_TOL, Certificate, certify
 from legopt.solving.nlp import Start, Transcription, run_start, start_points, transcribe
 from legopt.problem.problem import Problem
 
-CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 RESTARTS = 2             # IPOPT runs after the first from a start whose point is not yet accepted
 FEAS_TOL = 1e-7          # constraint violation accepted at a verified optimum (user units)
 
