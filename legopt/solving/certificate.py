@@ -104,7 +104,7 @@ def _sigma_gradients(tr: Transcription, z: np.ndarray) -> tuple[np.ndarray, floa
     """The sampled generalised gradients of σ_max (columns, per unit z), σ_max, the active scenarios and
     the multiplicity of each one's largest eigenvalue."""
     m, n = tr.m, tr.n_free
-    R_all, dR = (np.asarray(v, float) for v in tr.dR_all(z))
+    R_all = np.asarray(tr.R_all(z), float)
     K = R_all.shape[1] // m
     Ms = [R_all[:, k * m:(k + 1) * m].T @ R_all[:, k * m:(k + 1) * m] for k in range(K)]
     F = max(float(np.linalg.eigvalsh(M)[-1]) for M in Ms)
@@ -118,9 +118,9 @@ def _sigma_gradients(tr: Transcription, z: np.ndarray) -> tuple[np.ndarray, floa
         U = V[:, on]
         active.append(k)
         mult.append(int(on.sum()))
-        # dM/dz_i = dRᵀ R + Rᵀ dR for scenario k's block (column-major vec of the m × K·m R_all)
-        R = R_all[:, k * m:(k + 1) * m]
-        dRk = dR.reshape(m, K * m, n, order="F")[:, k * m:(k + 1) * m, :]
+        # dM/dz_i = dRᵀ R + Rᵀ dR, from scenario k's own Jacobian (column-major vec of R_k)
+        R, dR = tr.dR(z, k)
+        dRk = dR.reshape(m, m, n, order="F")
         for v in (U @ _unit_samples(U.shape[1])).T:
             Rv = R @ v
             cols.append(np.array([2.0 * Rv @ (dRk[:, :, i] @ v) for i in range(n)]) / (2.0 * max(sigma, 1e-300)))
@@ -137,10 +137,10 @@ def _active_constraints(tr: Transcription, z: np.ndarray) -> tuple[np.ndarray, l
     gv, Jg = (np.asarray(v, float) for v in tr.dg(np.concatenate([z, [1.0]]), 1.0))
     gv = gv.ravel()
     cols, labels = [], []
-    for i in rows:
-        r, grad = tr.rows[i], Jg[i, :n]
+    for j, i in enumerate(rows):               # dg's rows are these, in this order
+        r, grad = tr.rows[i], Jg[j, :n]
         for limit, sign in ((r.ubg, 1.0), (r.lbg, -1.0)):
-            if np.isfinite(limit) and abs(gv[i] - limit) <= CONSTRAINT_ACTIVE * max(1.0, abs(limit)):
+            if np.isfinite(limit) and abs(gv[j] - limit) <= CONSTRAINT_ACTIVE * max(1.0, abs(limit)):
                 cols.append(sign * grad)
                 labels.append(r.label)
                 if r.lbg == r.ubg:                        # an equality: either sign

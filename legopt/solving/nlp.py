@@ -97,12 +97,25 @@ def row_groups(problem: Problem) -> list[RowGroup]:
 
 
 @dataclass(frozen=True)
+class ScenarioJacobian:
+    """R_k and ∂vec(R_k)/∂z at z for one scenario k: one function shared by every scenario (called with
+    scenario k's values) or, where scenarios are separate functions, one per scenario."""
+
+    functions: tuple[ca.Function, ...]
+    values: np.ndarray | None = None        # scenario values, a column per scenario (shared case)
+
+    def __call__(self, z: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+        out = self.functions[k](z) if self.values is None else self.functions[0](z, self.values[:, k])
+        return tuple(np.asarray(v, float) for v in out)
+
+
+@dataclass(frozen=True)
 class Transcription:
     """The NLP of one problem, with the index bookkeeping to go between parameters and w.
 
     ``R_all`` maps z to every scenario's reported R side by side (m × K·m); ``nlp`` maps (w, t_s) to
-    the objective and g as IPOPT sees them; ``dR_all`` and ``dg`` add their derivatives, built once
-    here for ``legopt.solving.certificate``."""
+    the objective and g as IPOPT sees them; ``dR`` (per scenario) and ``dg`` add the derivatives that
+    ``legopt.solving.certificate`` needs, built once here."""
 
     problem: Problem
     solver: ca.Function
@@ -113,8 +126,8 @@ class Transcription:
     rows: tuple[ConstraintRow, ...]
     R_all: ca.Function
     nlp: ca.Function
-    dR_all: ca.Function        # z → (R_all, ∂vec(R_all)/∂z), for the certificate
-    dg: ca.Function            # (w, t_s) → (g, ∂g/∂w), for the certificate
+    dR: ScenarioJacobian       # (z, k) → (R_k, ∂vec(R_k)/∂z), for the certificate
+    dg: ca.Function            # (w, t_s) → (g, ∂g/∂w) over the rows that are not the bound, for the certificate
 
     def z_of(self, values: dict[str, float]) -> np.ndarray:
         out = []
@@ -158,8 +171,8 @@ def _scenario_outputs(problem: Problem, groups: list[RowGroup], z: ca.SX, tau: c
 
 
 def _scenario_matrix(problem: Problem, groups: list[RowGroup], z, tau, ts, Z, TAU, TS):
-    """Every scenario's rows of g as the columns of one MX matrix, the row count of each group, and
-    the function z → every scenario's R.
+    """Every scenario's rows of g as the columns of one MX matrix, the row count of each group, the
+    function z → every scenario's R, its block size, and the per-scenario Jacobian of R.
 
     One SX function of (z, τ, t_s, scenario values) is mapped over the scenarios in an MX graph, so K
     scenarios cost one symbolic build and one derivative generation (measured at K = 200: 0.02 s,
@@ -172,13 +185,15 @@ def _scenario_matrix(problem: Problem, groups: list[RowGroup], z, tau, ts, Z, TA
         S = ca.DM([[sc.get(nm, problem.values[nm]) for sc in problem.scenarios] for nm in names]) if names else ca.DM(0, K)
         Gmat = ca.Function("scenario_rows", [z, tau, ts, sv], [rows_k]).map(K)(Z, TAU, TS, S)
         FR = ca.Function("scenario_R", [z, sv], [R]).map(K)
-        return Gmat, sizes, ca.Function("R_all", [z], [FR(z, S)]), R.shape[0]
+        dR = ScenarioJacobian((ca.Function("dR", [z, sv], [R, ca.jacobian(ca.vec(R), z)]),), np.asarray(S, float))
+        return Gmat, sizes, ca.Function("R_all", [z], [FR(z, S)]), R.shape[0], dR
     cols, Rcols = [], []
     for k in range(K):
         rows_k, sizes, R = _scenario_outputs(problem, groups, z, tau, ts, {}, k)
         cols.append(ca.Function(f"scenario_rows_{k}", [z, tau, ts], [rows_k])(Z, TAU, TS))
         Rcols.append(R)
-    return ca.horzcat(*cols), sizes, ca.Function("R_all", [z], [ca.horzcat(*Rcols)]), R.shape[0]
+    dR = ScenarioJacobian(tuple(ca.Function(f"dR_{k}", [z], [R, ca.jacobian(ca.vec(R), z)]) for k, R in enumerate(Rcols)))
+    return ca.horzcat(*cols), sizes, ca.Function("R_all", [z], [ca.horzcat(*Rcols)]), R.shape[0], dR
 
 
 def transcribe(problem: Problem, *, ipopt: dict | None = None) -> Transcription:
@@ -187,7 +202,7 @@ def transcribe(problem: Problem, *, ipopt: dict | None = None) -> Transcription:
     z, tau, ts = ca.SX.sym("z", n), ca.SX.sym("tau"), ca.SX.sym("t_s")
     Z, TAU, TS = ca.MX.sym("z", n), ca.MX.sym("tau"), ca.MX.sym("t_s")
     groups = row_groups(problem)
-    Gmat, sizes, R_all, m = _scenario_matrix(problem, groups, z, tau, ts, Z, TAU, TS)
+    Gmat, sizes, R_all, m, dR = _scenario_matrix(problem, groups, z, tau, ts, Z, TAU, TS)
     g, rows, offset = [], [], 0
     for grp, size in zip(groups, sizes):
         for k in grp.scenarios:
@@ -201,12 +216,11 @@ def transcribe(problem: Problem, *, ipopt: dict | None = None) -> Transcription:
     solver = ca.nlpsol("legopt", "ipopt", nlp, opts)
     lbw = np.concatenate([np.zeros(n), [-np.inf]])     # τ ≥ λmax / t_s ≥ 0 follows from the minors
     ubw = np.concatenate([np.ones(n), [np.inf]])
-    zs = ca.SX.sym("z", n)
-    Rs = R_all(zs)
-    dR_all = ca.Function("dR_all", [zs], [Rs, ca.jacobian(ca.vec(Rs), zs)])
-    dg = ca.Function("dg", [w, TS], [G, ca.jacobian(G, w)])
+    own = [i for i, r in enumerate(rows) if r.kind != "bound"]      # the certificate needs only these rows
+    Gc = G[own] if own else ca.MX(0, 1)
+    dg = ca.Function("dg", [w, TS], [Gc, ca.jacobian(Gc, w)])
     return Transcription(problem, solver, n, m, lbw, ubw, tuple(rows), R_all,
-                         ca.Function("nlp", [w, TS], [TAU, G], ["w", "t_s"], ["f", "g"]), dR_all, dg)
+                         ca.Function("nlp", [w, TS], [TAU, G], ["w", "t_s"], ["f", "g"]), dR, dg)
 
 
 @dataclass(frozen=True)
