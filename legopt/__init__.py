@@ -103,15 +103,23 @@ def sweep_grid(problem: Problem, axes: Mapping[str, Sequence[float]], *, source:
     return sigma.reshape(grids[0].shape), ok.reshape(grids[0].shape), why
 
 
-def batch_R(problem: Problem, X: np.ndarray, *, scenario: int = 0, jit: bool = False) -> np.ndarray:
+def batch_R(problem: Problem, X: np.ndarray, *, scenario: int = 0, threads: int | None = None,
+            method: str = "auto") -> np.ndarray:
     """R for many designs at once: ``X`` is N×n, one row per design, its columns the problem's free
     parameters in order (``[f.name for f in problem.free]``, user units); returns N×m×m (m = 2 for a
-    planar leg's in-plane block, else 3) for one scenario.  ``jit`` compiles the function first."""
+    planar leg's in-plane block, else 3) for one scenario.
+
+    By default through a compiled kernel of R's expression graph (SIMD across designs, on
+    ``threads`` threads, all cores by default; built once with the system C compiler and cached),
+    reading X where it lies when it is a C-ordered float array.  ``method="casadi"`` uses CasADi's
+    mapped function instead (also the fallback, with a warning, where there is no C compiler)."""
     X = np.atleast_2d(np.asarray(X, float))
     names = tuple(f.name for f in problem.free)
-    if X.shape[1] != len(names):
-        raise ValueError(f"batch_R: X has {X.shape[1]} columns; the problem has {len(names)} free parameters {names}")
-    return _ev.batch_R(problem, names, X.T, scenario, jit=jit)
+    if X.ndim != 2 or X.shape[1] != len(names):
+        raise ValueError(f"batch_R: X has {X.shape[-1]} columns; the problem has {len(names)} free parameters {names}")
+    if not 0 <= scenario < len(problem.scenarios):
+        raise ValueError(f"batch_R: scenario {scenario}; the problem has {len(problem.scenarios)} (0 to {len(problem.scenarios) - 1})")
+    return _ev.batch_R(problem, names, X, scenario, method=method, threads=threads)
 
 
 def solve(problem: Problem, *, starts: int = 1, seed: int = 0, ipopt: Mapping | None = None,

@@ -1,11 +1,13 @@
 """Evaluate a problem's shock: one design numerically, many through one compiled function.
 
 ``shock_function`` builds R symbolically (CasADi SX) once per problem, scenario and choice of inputs,
-and returns a ``casadi.Function`` of those parameters (user units); ``sweep`` maps it over a batch in
-one call.  Both run the same ``legopt.core.shock`` code as the numeric path of ``evaluate``.
+and returns a ``casadi.Function`` of those parameters (user units); ``batch_R`` evaluates it over a
+batch through the compiled kernel of that same expression graph (``kernel.py``), and ``sweep`` on top
+of it.  All run the same ``legopt.core.shock`` code as the numeric path of ``evaluate``.
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -16,6 +18,7 @@ from legopt.core import shock
 from legopt.core.impact import Impact, directional_imf, imf, impact
 from legopt.core.leg import LegError
 from legopt.problem.problem import NO_VALUE, Problem, ProblemError
+from legopt.solving import kernel
 
 
 @dataclass(frozen=True)
@@ -130,13 +133,37 @@ def _mapped(f: ca.Function, N: int) -> ca.Function:
     return f.map(N)
 
 
-def batch_R(problem: Problem, names: tuple[str, ...], X: np.ndarray, scenario: int = 0, *, jit: bool = False) -> np.ndarray:
-    """R at each column of X (len(names) × N) through one mapped call: an (N, k, k) array."""
-    f = shock_function(problem, names, scenario, jit=jit)
-    N = X.shape[1]
-    Rs = np.asarray(_mapped(f, N)(X))
+BATCH_METHODS = ("auto", "kernel", "casadi", "casadi-jit")
+
+
+def batch_R(problem: Problem, names: tuple[str, ...], X: np.ndarray, scenario: int = 0, *,
+            method: str = "auto", threads: int | None = None) -> np.ndarray:
+    """R at each row of X (N × len(names), user units): an (N, k, k) array.
+
+    ``method``: "kernel" is the compiled batch kernel (``kernel.py``: SIMD across designs, on
+    ``threads`` threads, reading X in place); "casadi" one call of the mapped CasADi function;
+    "casadi-jit" the same compiled by CasADi's JIT; "auto" the kernel where a C compiler is there,
+    else "casadi" (with a warning, once)."""
+    if method not in BATCH_METHODS:
+        raise ValueError(f"batch_R: method {method!r}; expected one of {', '.join(BATCH_METHODS)}")
+    X = np.asarray(X, dtype=float)
+    f = shock_function(problem, names, scenario, jit=method == "casadi-jit")
+    if method in ("auto", "kernel"):
+        try:
+            return kernel.compile_function(f)(X, threads=threads)
+        except kernel.KernelError as err:
+            if method == "kernel":
+                raise
+            _warn_fallback(str(err))
+    N = X.shape[0]
+    Rs = np.asarray(_mapped(f, N)(X.T))
     k = Rs.shape[0]
     return Rs.reshape(k, N, k).transpose(1, 0, 2)     # casadi stacks the batch column-wise
+
+
+@lru_cache(maxsize=1)
+def _warn_fallback(why: str) -> None:
+    warnings.warn(f"legopt: batch evaluation falls back to CasADi's mapped function ({why})", RuntimeWarning, stacklevel=3)
 
 
 def sweep(problem: Problem, key: str, values: np.ndarray, *, source: str = "sweep") -> np.ndarray:
@@ -191,6 +218,6 @@ def path_sweep(problem: Problem, keys: tuple[str, ...], X: np.ndarray, *, source
             Rs = np.array([shock.transmission(problem.leg(problem.environment(dict(zip(keys, X[:, i])), k)))
                            for i in range(X.shape[1])], dtype=float)
         else:
-            Rs = batch_R(problem, tuple(keys), X, k)
+            Rs = batch_R(problem, tuple(keys), X.T, k)
         worst = np.maximum(worst, shock.singular_values(Rs)[:, 0])
     return worst

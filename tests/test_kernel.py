@@ -1,0 +1,158 @@
+"""The compiled batch kernel (``legopt.solving.kernel``) against CasADi's own evaluation of the same
+function and against legopt's numeric path: every operation it writes, every tail length, threads,
+structural zeros, NaN, the cache, and the fallback where there is no compiler."""
+import os
+import warnings
+
+import casadi as ca
+import numpy as np
+import pytest
+
+import legopt
+from legopt.solving import evaluate as ev
+from legopt.solving import kernel
+
+
+@pytest.fixture(autouse=True, scope="module")
+def kernel_cache(tmp_path_factory):
+    old = os.environ.get("LEGOPT_CACHE_DIR")
+    os.environ["LEGOPT_CACHE_DIR"] = str(tmp_path_factory.mktemp("kernel-cache"))
+    yield
+    if old is None:
+        del os.environ["LEGOPT_CACHE_DIR"]
+    else:
+        os.environ["LEGOPT_CACHE_DIR"] = old
+
+
+def casadi_rows(f, X):
+    """CasADi's own evaluation, one design at a time (no map, no kernel)."""
+    return np.array([np.asarray(f(x)).reshape(f.size1_out(0), f.size2_out(0)) for x in X])
+
+
+def test_every_operation_matches_casadi(rng):
+    x = ca.SX.sym("x", 3)
+    a, b, c = x[0], x[1], x[2]
+    pos = 1.5 + ca.sin(a) ** 2                      # > 0, for log, sqrt, pow
+    unit = 0.5 * ca.tanh(b)                         # in (-1, 1), for asin, acos, atanh
+    exprs = [a + b, a - b, a * b, a / (2 + c * c), -a, ca.exp(unit), ca.log(pos), pos ** b, pos ** 3,
+             ca.sqrt(pos), ca.constpow(pos, 2.5), a * a, 2 * a, ca.sin(a), ca.cos(b), ca.tan(unit), ca.asin(unit), ca.acos(unit),
+             ca.atan(a), a < b, a <= b, a == b, a != b, ca.logic_not(a < 0), ca.logic_and(a < b, b < c),
+             ca.logic_or(a < b, b < c), ca.floor(3 * a), ca.ceil(3 * a), ca.fmod(3 * a, 1.3), ca.fabs(a),
+             ca.sign(a), ca.sign(a - a), ca.copysign(a, b), ca.if_else(a < b, c, 0), ca.erf(a), ca.fmin(a, b),
+             ca.fmax(a, b), 1 / (3 + a * a), ca.sinh(unit), ca.cosh(unit), ca.tanh(a), ca.atan2(a, b),
+             ca.log1p(pos), ca.expm1(unit), ca.asinh(a), ca.acosh(1 + pos), ca.atanh(unit), ca.hypot(a, b),
+             ca.remainder(3 * a, 1.3), ca.SX(7.25), ca.if_else(a > b, ca.sin(a) * c, ca.cos(b) / (1 + c * c))]
+    f = ca.Function("many", [x], [ca.vertcat(*exprs)])
+    ops = {kernel._op_names()[f.instruction_id(k)] for k in range(f.n_instructions())}
+    assert {"POW", "CONSTPOW", "IF_ELSE_ZERO", "SIGN", "NOT", "ATAN2", "HYPOT", "INV"} <= ops
+    X = rng.uniform(-2, 2, (37, 3))
+    X[3] = [0.5, 0.5, 0.5]                          # equal operands: ==, !=, <= and fmod edge cases
+    K = kernel.compile_function(f)
+    got, want = K(X), casadi_rows(f, X).reshape(37, -1)
+    assert got.shape == want.shape
+    # libmvec's vector sin/cos/exp/log are within 4 ulp, not correctly rounded
+    np.testing.assert_allclose(got, want, rtol=1e-14, atol=1e-14)
+    assert K.flops > len(exprs)
+
+
+def test_unsupported_operation_is_refused_and_batch_R_falls_back():
+    x = ca.SX.sym("x", 1)
+    with pytest.raises(kernel.KernelError, match="ERFINV"):
+        kernel.source(ca.Function("f", [x], [ca.erfinv(x)]))
+    with pytest.raises(kernel.KernelError, match="SX function"):
+        kernel.source(ca.Function("f", [ca.MX.sym("y")], [ca.MX.sym("y") * 0 + 1]))
+
+
+@pytest.mark.parametrize("N", [0, 1, 7, 8, 9, 1031, 4096 + 3])
+def test_tails_and_threads(N, rng):
+    """Every row is written, the idle lanes of the last block write nothing past N, and a threaded
+    call gives bitwise the same numbers (each block is the same code)."""
+    problem = legopt.load("knee-extension")
+    lo = np.array([f.low for f in problem.free])
+    hi = np.array([f.high for f in problem.free])
+    X = lo + (hi - lo) * rng.uniform(size=(N, len(lo)))
+    one = legopt.batch_R(problem, X, threads=1)
+    guard = np.full((N + 3, 2, 2), 12345.0)
+    f = ev.shock_function(problem, tuple(p.name for p in problem.free))
+    kernel.compile_function(f)(X, threads=2, out=guard[:N])
+    assert one.shape == (N, 2, 2)
+    np.testing.assert_array_equal(guard[:N], one)
+    assert np.all(guard[N:] == 12345.0)
+    if N:
+        # both evaluate R's graph in double precision, in different orders (the kernel fuses
+        # multiply-adds); R's entries cancel to about 1e-13 of the largest on this leg
+        np.testing.assert_allclose(one, legopt.batch_R(problem, X, method="casadi"), rtol=0, atol=1e-12 * np.abs(one).max())
+
+
+@pytest.mark.parametrize("name", ["fig3", "knee-extension", "quadruped-3d", "geared-knee", "solo12-redesign"])
+def test_batch_R_matches_numeric_route(name, rng):
+    """The kernel against legopt's numeric (numpy) path, design by design, at random feasible-box
+    designs; for fig3 (no free parameters) over its template's angles instead."""
+    problem = legopt.load(name)
+    if not problem.free:
+        names = problem.template.names
+        base = np.array([problem.values[n] for n in names])
+        X = np.tile(base, (20, 1))
+        X[:, names.index("ankle_angle")] = np.linspace(60, 120, 20)
+        Rk = ev.batch_R(problem, names, X)
+        want = [ev.evaluate(problem.with_settings({n: str(v) for n, v in zip(names, x)}, source="t")).scenarios[0].R for x in X]
+    else:
+        lo = np.array([f.low for f in problem.free])
+        hi = np.array([f.high for f in problem.free])
+        X = lo + (hi - lo) * rng.uniform(size=(20, len(lo)))
+        Rk = legopt.batch_R(problem, X, scenario=len(problem.scenarios) - 1)
+        names = [f.name for f in problem.free]
+        want = [ev.evaluate(problem, dict(zip(names, x))).scenarios[-1].R for x in X]
+    want = np.array(want)
+    scale = np.abs(want).max()
+    assert np.abs(Rk - want).max() <= 1e-12 * max(scale, 1.0)
+
+
+def test_structural_zeros_and_nan():
+    x = ca.SX.sym("x", 2)
+    M = ca.SX(2, 2)                                 # structurally sparse: two entries only
+    M[0, 0], M[1, 1] = x[0], x[0] / x[1]
+    f = ca.Function("f", [x], [M])
+    assert f.nnz_out(0) < 4
+    R = kernel.compile_function(f)(np.array([[1.0, 2.0], [np.nan, 1.0], [1.0, 0.0]]))
+    np.testing.assert_array_equal(R[0], [[1.0, 0.0], [0.0, 0.5]])
+    assert np.isnan(R[1, 0, 0]) and np.isnan(R[1, 1, 1]) and R[1, 0, 1] == 0
+    assert np.isinf(R[2, 1, 1])
+
+
+def test_cache_reused_and_named_by_content(tmp_path, monkeypatch):
+    monkeypatch.setenv("LEGOPT_CACHE_DIR", str(tmp_path))
+    src, _, _ = kernel.source(ca.Function("g", [ca.SX.sym("x", 1)], [ca.SX.sym("x", 1) * 0 + 3]))
+    first = kernel.build(src)
+    stamp = first.stat().st_mtime_ns
+    assert kernel.build(src) == first and first.stat().st_mtime_ns == stamp
+    assert kernel.build(src + "\n/* other */\n") != first
+
+
+def test_no_compiler_falls_back_with_a_warning(monkeypatch):
+    problem = legopt.load("knee-extension")
+    X = np.array([[f.init for f in problem.free]] * 3)
+    want = legopt.batch_R(problem, X)
+    monkeypatch.setenv("CC", "/nonexistent/cc")
+    monkeypatch.setattr(kernel, "compile_function", kernel.compile_function.__wrapped__)   # no cached kernel
+    ev._warn_fallback.cache_clear()
+    with pytest.warns(RuntimeWarning, match="falls back to CasADi"):
+        got = legopt.batch_R(problem, X)
+    np.testing.assert_allclose(got, want, atol=1e-14)
+    with pytest.raises(kernel.KernelError, match="no C compiler"):
+        legopt.batch_R(problem, X, method="kernel")
+
+
+def test_bad_input_is_refused():
+    problem = legopt.load("knee-extension")
+    with pytest.raises(ValueError, match="free parameters"):
+        legopt.batch_R(problem, np.zeros((3, len(problem.free) + 1)))
+    with pytest.raises(ValueError, match="scenario 5"):
+        legopt.batch_R(problem, np.zeros((3, len(problem.free))), scenario=5)
+    with pytest.raises(ValueError, match="method"):
+        legopt.batch_R(problem, np.zeros((3, len(problem.free))), method="fast")
+
+
+def test_measured_peak_is_a_rate():
+    peak = kernel.measured_peak(seconds=0.02, repeats=2)
+    assert 1e8 < peak < 1e13
