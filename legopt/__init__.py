@@ -29,22 +29,34 @@ import numpy as np
 
 from legopt._version import __version__
 from legopt.core.leg import LegError
-from legopt.output.export import check_destination
-from legopt.output.files import exclusive as output_folder
-from legopt.output.progress import bar as progress_bar
-from legopt.output.progress import wanted as progress_wanted
-from legopt.output.export import export as _export
-from legopt.output.params import ParamSet
-from legopt.output.params import read_params as _read_params
-from legopt.output.sweep import write_curves, write_heatmap, write_sweep
 from legopt.problem.loading import bundled_names
 from legopt.problem.loading import load as _load_ref
 from legopt.problem.problem import NO_VALUE, Problem, ProblemError
 from legopt.problem.schema import parse
 from legopt.solving import evaluate as _ev
 from legopt.solving.evaluate import Evaluation
-from legopt.solving.solution import Solution
-from legopt.solving.solution import solve as _solve
+
+# imported when first asked for (PEP 562), so that loading and evaluating a problem does not pay
+# for the solver, the reports and the figures: a one-shot `legopt evaluate` starts in less time
+_LAZY = {"Solution": ("legopt.solving.solution", "Solution"), "ParamSet": ("legopt.output.params", "ParamSet"),
+         "check_destination": ("legopt.output.export", "check_destination"),
+         "output_folder": ("legopt.output.files", "exclusive"), "progress_bar": ("legopt.output.progress", "bar"),
+         "progress_wanted": ("legopt.output.progress", "wanted"), "write_curves": ("legopt.output.sweep", "write_curves"),
+         "write_heatmap": ("legopt.output.sweep", "write_heatmap"), "write_sweep": ("legopt.output.sweep", "write_sweep")}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+        module, attr = _LAZY[name]
+        value = getattr(importlib.import_module(module), attr)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'legopt' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))
 
 __all__ = ["__version__", "load", "evaluate", "sweep", "batch_R", "solve", "export", "read_params", "write_sweep",
            "simulate", "write_simulation", "simulation_document", "export_robot", "pareto", "write_pareto", "show", "worst_over_ranges", "load_study", "run_study", "progress_bar", "progress_wanted", "sweep_grid", "write_curves", "write_heatmap",
@@ -136,6 +148,7 @@ def solve(problem: Problem, *, starts: int = 1, seed: int = 0, ipopt: Mapping | 
         from legopt.solving.exchange import solve_ranges
         return solve_ranges(problem, starts=starts, seed=seed, ipopt=dict(ipopt) if ipopt else None,
                             cancelled=cancelled, progress=progress)
+    from legopt.solving.solution import solve as _solve
     return _solve(problem, starts=starts, seed=seed, ipopt=dict(ipopt) if ipopt else None, cancelled=cancelled,
                   progress=progress)
 
@@ -146,6 +159,7 @@ def export(solution: Solution, out: str | Path, *, force: bool = False, simulati
     problem's results is refused unless ``force``.  ``simulation`` (``simulate``'s results for the
     baseline and the optimum) adds simulation.json, its figure and the report's "Landing in
     simulation" section.  Returns the paths written."""
+    from legopt.output.export import export as _export
     return _export(solution, Path(out), force=force, simulation=simulation)
 
 
@@ -230,4 +244,5 @@ def read_params(path: str | Path, problem: Problem) -> ParamSet:
     """An exported params.yaml read back for ``problem``: its values (user units) and whether the
     problem file changed since.  Use ``problem.with_settings(ps.values, source=str(path))`` to
     evaluate at it, ``problem.with_values(ps.values)`` to start a solve from it."""
+    from legopt.output.params import read_params as _read_params
     return _read_params(Path(path), problem)

@@ -1,7 +1,11 @@
 """Ctrl-C or SIGTERM while the ``legopt`` command is still importing: one line and the usual exit
 status (130, 143), not a traceback from inside an import.  Installed only when the process is the
 command (``legopt …`` or ``python -m legopt``), never for a program that imports legopt;
-``legopt.cli.main`` replaces it with its own handler once it runs."""
+``legopt.cli.main`` replaces it with its own handler once it runs.
+
+The command also runs OpenBLAS on one thread unless the user set ``OPENBLAS_NUM_THREADS``: legopt's
+matrices are at most tens of rows, where BLAS threads only cost their start-up and spin on the
+other cores (about 30 ms of numpy's import and 150 ms of a second core per invocation, measured)."""
 from __future__ import annotations
 
 import os
@@ -19,5 +23,6 @@ def _early(signum, frame) -> None:
 def install_if_command() -> None:
     argv0 = sys.argv[0] if sys.argv else ""
     if argv0 == "-m" or os.path.basename(argv0) == "legopt":
+        os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, _early)

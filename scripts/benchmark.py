@@ -21,6 +21,7 @@ import casadi as ca
 import numpy as np
 
 from legopt.core import shock
+from legopt.solving import kernel
 from legopt.solving.evaluate import batch_R, shock_function
 from legopt import load
 from legopt.problem.schema import parse
@@ -55,74 +56,160 @@ def us(t: dict, per: int) -> str:
 # -- 1. R throughput ---------------------------------------------------------------------------------
 
 def throughput(N: int, repeats: int, out: dict) -> None:
+    """R for N designs by every route, side by side; the kernel's rate against the core's measured peak."""
+    peak = kernel.measured_peak()
+    threads = os.cpu_count() or 1
+    out["peak_flops_per_core"] = peak
     rows = []
+
+    def record(label, method, t, per, build, ref, flops=None, cores=1):
+        rate = "" if flops is None else f"{flops * per / t['median'] / 1e9:.3g}"
+        frac = "" if flops is None else f"{flops * per / t['median'] / (peak * cores):.0%}"
+        rows.append([label, method, us(t, per), f"{(t['median'] / per) / ref:.3g}", rate, frac, f"{build:.3g}"])
+        out.setdefault("throughput", []).append({"case": label, "method": method, "per_eval_s": t["median"] / per,
+                                                 "min_s": t["min"] / per, "max_s": t["max"] / per, "build_s": build,
+                                                 "gflops": None if flops is None else flops * per / t["median"] / 1e9})
+
+    def legopt_routes(problem, names, X):
+        """legopt's own batch routes on X (N × n rows); returns {method: (timing, N, build s, flops, cores)}."""
+        f = shock_function(problem, names)
+        t0 = time.perf_counter()
+        K = kernel.compile_function(f)          # built, or taken from the cache
+        kbuild = time.perf_counter() - t0
+        res = {f"kernel, {threads} threads": (timed(lambda: K(X, threads=threads), repeats), N, kbuild, K.flops, threads),
+               "kernel, 1 thread": (timed(lambda: K(X, threads=1), repeats), N, kbuild, K.flops, 1)}
+        for method in ("casadi", "casadi-jit"):
+            t0 = time.perf_counter()
+            batch_R(problem, names, X[:2], method=method)
+            res[f"CasADi map ({'JIT' if method == 'casadi-jit' else 'VM'})"] = (
+                timed(lambda: batch_R(problem, names, X, method=method), repeats), N, time.perf_counter() - t0, None, 1)
+        out.setdefault("kernel_flops", {})[problem.name] = K.flops
+        return res, K
+
     cases = [("fig3 (planar 3-link)", load("fig3"), "ankle_angle", (60.0, 120.0)),
              ("quadruped-3d (3-D, 3 joints)", load("quadruped-3d").with_settings({"haa": "0"}, source="settings"), "kfe", (-120.0, -40.0))]
     for label, problem, key, (lo, hi) in cases:
         names = problem.template.names
         base = np.array([problem.values[n] for n in names])
-        X = np.tile(base[:, None], (1, N))
-        X[names.index(key)] = np.linspace(lo, hi, N)
-        res = {}
-        for jit in (False, True):
-            t0 = time.perf_counter()
-            batch_R(problem, names, X[:, :2], jit=jit)            # build (and compile) once
-            build = time.perf_counter() - t0
-            res["compiled+jit" if jit else "compiled (map)"] = (timed(lambda: batch_R(problem, names, X, jit=jit), repeats), N, build)
+        X = np.tile(base, (N, 1))
+        X[:, names.index(key)] = np.linspace(lo, hi, N)
+        res, K = legopt_routes(problem, names, X)
         T = problem.template
         M = max(50, N // 100)
 
         def numeric():
             for i in range(M):
-                shock.transmission(T.build({n: X[j, i] * T.spec(n).to_si for j, n in enumerate(names)}))
-        res["numpy path, looped"] = (timed(numeric, repeats), M, 0.0)
-        ref = res["compiled+jit"][0]["median"] / N
-        for method, (t, per, build) in res.items():
-            rows.append([label, method, us(t, per), f"{(t['median'] / per) / ref:.3g}", f"{build:.3g}"])
-            out.setdefault("throughput", []).append({"case": label, "method": method, "per_eval_s": t["median"] / per,
-                                                     "min_s": t["min"] / per, "max_s": t["max"] / per, "build_s": build})
-    # Solo-12: designs (rotors, gears, a mass scale) at a fixed stance configuration, vs Pinocchio per call
+                shock.transmission(T.build({n: X[i, j] * T.spec(n).to_si for j, n in enumerate(names)}))
+        res["legopt's numpy path, looped"] = (timed(numeric, repeats), M, 0.0, None, 1)
+        ref = res[f"kernel, {threads} threads"][0]["median"] / N
+        for method, (t, per, build, flops, cores) in res.items():
+            record(label, method, t, per, build, ref, flops, cores)
+    # Solo-12: designs (rotors, gears, a mass scale) at a fixed stance configuration, vs Pinocchio
     try:
         from legopt.checks.pinocchio import pinocchio_shock_matrix
         problem = load("solo12-stance")
         names = ("FL_HFE_rotor_inertia", "FL_HFE_gear", "FL_KFE_rotor_inertia", "FL_KFE_gear", "FL_LOWER_LEG_mass_scale")
         rng = np.random.default_rng(0)
-        X = np.vstack([rng.uniform(1e-6, 1e-5, N), rng.uniform(5, 12, N), rng.uniform(1e-6, 1e-5, N),
-                       rng.uniform(5, 12, N), rng.uniform(0.8, 1.5, N)])
-        res = {}
-        for jit in (False, True):
-            t0 = time.perf_counter()
-            batch_R(problem, names, X[:, :2], jit=jit)
-            res["compiled+jit" if jit else "compiled (map)"] = (timed(lambda: batch_R(problem, names, X, jit=jit), repeats), N, time.perf_counter() - t0)
+        X = np.column_stack([rng.uniform(1e-6, 1e-5, N), rng.uniform(5, 12, N), rng.uniform(1e-6, 1e-5, N),
+                             rng.uniform(5, 12, N), rng.uniform(0.8, 1.5, N)])
+        res, K = legopt_routes(problem, names, X)
         robot = problem.template.robot
         env = problem.environment()
         angles = {n: np.radians(env[f"q_{n}"]) for n in robot.revolute}
         M = max(50, N // 50)
-
-        def pin_route():
-            for i in range(M):
-                pinocchio_shock_matrix(robot, angles, mass_scale={"FL_LOWER_LEG": X[4, i]},
-                                       rotors={"FL_HFE": (X[0, i], X[1, i]), "FL_KFE": (X[2, i], X[3, i])})
-        res["legopt's Pinocchio check route, per call (copies the model: not a speed baseline)"] = (timed(pin_route, repeats), M, 0.0)
         fair = FairPinocchio(robot, angles)
-        res["Pinocchio as a user writes it: one Model/Data, per design an inertia edit + crba + one solve"] = (
-            timed(lambda: [fair.R(X[:, i]) for i in range(M)], repeats), M, 0.0)
-        res["the same with H affine in the design, numpy-batched solve"] = (timed(lambda: fair.batch(X), repeats), N, 0.0)
-        Rl = batch_R(problem, names, X[:, :5])
-        Rp = [pinocchio_shock_matrix(robot, angles, mass_scale={"FL_LOWER_LEG": X[4, i]},
-                                     rotors={"FL_HFE": (X[0, i], X[1, i]), "FL_KFE": (X[2, i], X[3, i])}) for i in range(5)]
-        Rf = [fair.R(X[:, i]) for i in range(5)]
-        Rb = fair.batch(X[:, :5])
+        res["Pinocchio from Python as a user writes it: one Model/Data, per design an inertia edit + crba + one solve"] = (
+            timed(lambda: [fair.R(X[i]) for i in range(M)], repeats), M, 0.0, None, 1)
+        res["the same with H affine in the design and numpy's batched solve"] = (timed(lambda: fair.batch(X.T), repeats), N, 0.0, None, 1)
+        cpp = cpp_route(fair, X, repeats)
+        if isinstance(cpp, str):
+            rows.append(["solo12-stance", f"Pinocchio in C++: not run ({cpp})", "", "", "", "", ""])
+        else:
+            (t, Rc, build) = cpp
+            res["the same route in C++ against the pin wheel (g++ -O3 -march=native)"] = (t, N, build, None, 1)
+            out["solo12_cpp_agreement"] = float(np.abs(batch_R(problem, names, X[:50]) - Rc[:50]).max())
+
+        def check_route():
+            for i in range(M // 10):
+                pinocchio_shock_matrix(robot, angles, mass_scale={"FL_LOWER_LEG": X[i, 4]},
+                                       rotors={"FL_HFE": (X[i, 0], X[i, 1]), "FL_KFE": (X[i, 2], X[i, 3])})
+        res["legopt's Pinocchio check route (copies the model per call: not a speed baseline)"] = (timed(check_route, repeats), M // 10, 0.0, None, 1)
+        Rl = batch_R(problem, names, X[:5])
+        Rp = [pinocchio_shock_matrix(robot, angles, mass_scale={"FL_LOWER_LEG": X[i, 4]},
+                                     rotors={"FL_HFE": (X[i, 0], X[i, 1]), "FL_KFE": (X[i, 2], X[i, 3])}) for i in range(5)]
+        Rf = [fair.R(X[i]) for i in range(5)]
+        Rb = fair.batch(X[:5].T)
         out["solo12_agreement"] = float(max(np.abs(Rl - np.array(Rp)).max(), np.abs(Rl - np.array(Rf)).max(), np.abs(Rl - Rb).max()))
-        ref = res["compiled+jit"][0]["median"] / N
-        for method, (t, per, build) in res.items():
-            rows.append(["solo12-stance (URDF, 3 stance feet)", method, us(t, per), f"{(t['median'] / per) / ref:.3g}", f"{build:.3g}"])
-            out.setdefault("throughput", []).append({"case": "solo12-stance", "method": method, "per_eval_s": t["median"] / per,
-                                                     "min_s": t["min"] / per, "max_s": t["max"] / per, "build_s": build})
+        ref = res[f"kernel, {threads} threads"][0]["median"] / N
+        for method, (t, per, build, flops, cores) in res.items():
+            record("solo12-stance (URDF, 3 stance feet)", method, t, per, build, ref, flops, cores)
     except ImportError:
-        rows.append(["solo12-stance", "(skipped: pip install 'legopt[urdf]')", "", "", ""])
-    table(f"R throughput, batches of {N} (µs per evaluation: median (min–max); ratio to compiled+jit)",
-          ["leg", "method", "µs / eval", "× slower", "build s"], rows)
+        rows.append(["solo12-stance", "(skipped: pip install 'legopt[urdf]')", "", "", "", "", ""])
+    table(f"R throughput, batches of {N} (µs per design: median (min–max); ratio to the kernel on {threads} threads; "
+          f"one core's measured peak {peak / 1e9:.1f} GFlop/s)",
+          ["leg", "method", "µs / design", "× slower", "GFlop/s", "of peak", "build s"], rows)
+
+
+CPP_DEFINES = ("-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30", "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS",
+               "-DBOOST_FUSION_INVOKE_MAX_ARITY=12", "-DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION", "-DPINOCCHIO_WITH_URDFDOM",
+               "-DPINOCCHIO_URDFDOM_HEADERS_MAJOR_VERSION=3", "-DPINOCCHIO_URDFDOM_HEADERS_MINOR_VERSION=0",
+               "-DPINOCCHIO_URDFDOM_HEADERS_PATCH_VERSION=0", "-DNDEBUG",
+               # the pin wheel is built for any x86-64: Eigen must keep its alignment (ABI) under -march=native
+               "-DEIGEN_MAX_ALIGN_BYTES=16", "-DEIGEN_MAX_STATIC_ALIGN_BYTES=16")
+
+
+CPP_ARCH = tuple(os.environ.get("LEGOPT_BENCH_CPP_ARCH", "-march=native").split())
+
+
+def cpp_route(fair, X, repeats):
+    """Build scripts/pinocchio_route.cpp against the pin wheel's headers and libraries (once, cached;
+    it needs Eigen's headers too: ``pip install cmeel-eigen``), run it on X, and return (timing per
+    batch, R, build s), or why it could not run."""
+    import hashlib
+    import pinocchio as pin
+    prefix = Path(pin.__file__).resolve().parents[4]          # …/site-packages/cmeel.prefix
+    for _ in range(3):
+        if (prefix / "include" / "pinocchio").is_dir():
+            break
+        prefix = prefix.parent
+    inc = prefix / "include"
+    if not (inc / "pinocchio").is_dir():
+        return "no Pinocchio headers beside the pin wheel"
+    if not (inc / "eigen3" / "Eigen").is_dir():
+        return "no Eigen headers: pip install cmeel-eigen"
+    if not (inc / "urdfdom_headers" / "urdf_model").is_dir():
+        return "no urdfdom headers: pip install cmeel-urdfdom-headers"
+    src = Path(__file__).with_name("pinocchio_route.cpp")
+    cmd = ["g++", "-O3", *CPP_ARCH, "-std=c++17", *CPP_DEFINES, f"-I{inc}", f"-I{inc / 'eigen3'}", f"-I{inc / 'urdfdom_headers'}",
+           f"-I{inc / 'urdfdom'}", str(src), f"-L{prefix / 'lib'}", "-lpinocchio_default", "-lpinocchio_parsers", f"-Wl,-rpath,{prefix / 'lib'}"]
+    key = hashlib.sha256((src.read_text() + " ".join(cmd)).encode()).hexdigest()[:16]
+    exe = kernel.cache_dir() / "bench" / f"pinocchio_route-{key}"
+    t0 = time.perf_counter()
+    if not exe.exists():
+        exe.parent.mkdir(parents=True, exist_ok=True)
+        print("  building the C++ Pinocchio route (about a minute, once) …", flush=True)
+        r = subprocess.run([*cmd, "-o", str(exe)], capture_output=True, text=True)
+        if r.returncode != 0:
+            return f"g++ failed: {r.stderr.strip().splitlines()[-1][:200] if r.stderr.strip() else r.returncode}"
+    build = time.perf_counter() - t0
+    import tempfile
+    with tempfile.TemporaryDirectory() as tmp:
+        inp, res = Path(tmp) / "in.bin", Path(tmp) / "out.bin"
+        G = fair.G
+        head = [fair.model.nv, G.shape[1], fair.leg, X.shape[0]]
+        parts = [np.array(head, float), fair.q, G.ravel(order="F"), fair.JP.ravel(order="F"), fair.JQ.ravel(order="F")]
+        for a, e in fair.rows:
+            parts += [a, e]
+        parts.append(np.ascontiguousarray(X).ravel())
+        np.concatenate(parts).astype(float).tofile(inp)
+        r = subprocess.run([str(exe), str(fair.urdf), str(inp), str(res), str(repeats + 1)], capture_output=True, text=True)
+        if r.returncode != 0:
+            return f"it failed: {r.stderr.strip()[:200]}"
+        data = np.fromfile(res)
+    N = X.shape[0]
+    R = data[:9 * N].reshape(N, 3, 3)
+    ts = data[9 * N:][1:]                        # the first run is the warm-up
+    return {"median": float(np.median(ts)), "min": float(ts.min()), "max": float(ts.max()), "n": len(ts)}, R, build
 
 
 class FairPinocchio:
@@ -137,6 +224,7 @@ class FairPinocchio:
     def __init__(self, robot, angles):
         import pinocchio as pin
         self.pin, m = pin, robot.model.copy()
+        self.urdf = robot.path
         self.model, self.data = m, m.createData()
         self.q = robot.q(angles)
         d = self.data

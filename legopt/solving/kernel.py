@@ -14,13 +14,8 @@ there; callers fall back to the mapped CasADi function when it is not.
 """
 from __future__ import annotations
 
-import ctypes
-import hashlib
 import os
 import shutil
-import subprocess
-import tempfile
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -180,12 +175,16 @@ def cache_dir() -> Path:
 
 @lru_cache(maxsize=None)
 def _compiler_version(cc: str) -> str:
+    import subprocess
     return subprocess.run([cc, "--version"], capture_output=True, text=True).stdout
 
 
 def build(src: str, name: str = "legopt_kernel") -> Path:
     """Compile ``src`` to a shared object in the cache (once: the file is named by a hash of the
     source, the flags and the compiler) and return its path."""
+    import hashlib
+    import subprocess
+    import tempfile
     cc = compiler()
     if cc is None:
         raise KernelError(f"no C compiler ({os.environ.get('CC', 'cc')}) on PATH for the batch kernel")
@@ -237,6 +236,7 @@ class Kernel:
 @lru_cache(maxsize=256)
 def compile_function(f: ca.Function) -> Kernel:
     """The batch kernel of ``f``, built (or taken from the cache) once per process."""
+    import ctypes
     src, n_out, flops = source(f)
     path = build(src)
     lib = ctypes.CDLL(str(path))
@@ -270,6 +270,7 @@ PEAK_FLOPS_PER_ITERATION = 12 * LANES * 2
 def measured_peak(seconds: float = 0.2, repeats: int = 5) -> float:
     """One core's double-precision peak in flop/s, measured: the best of ``repeats`` runs of about
     ``seconds`` of fused multiply-adds on independent registers, built with the kernels' flags."""
+    import ctypes
     lib = ctypes.CDLL(str(build(PEAK_SOURCE, "legopt_peak")))
     lib.legopt_peak.argtypes, lib.legopt_peak.restype = (ctypes.c_long,), ctypes.c_double
     import time

@@ -34,6 +34,7 @@ from legopt.problem.problem import Problem
 # below λmax by ~1 % when the 2×2 minor is ~1e-6 (measured on knee-extension); the bound must hold.
 # A monotone barrier from μ = 1e-3 keeps IPOPT near its start: with the adaptive default it jumped
 # between the two local optima of geared-knee and converged from 21 of 29 ideal-leg starts (25 now).
+TAU_FLOOR = -1e-4           # the lower bound on τ (see transcribe)
 IPOPT_DEFAULTS = {"tol": 1e-12, "acceptable_tol": 1e-9, "max_iter": 500, "print_level": 0, "sb": "yes",
                   "mu_strategy": "monotone", "mu_init": 1e-3, "constr_viol_tol": 1e-14, "bound_relax_factor": 0.0}
 
@@ -214,7 +215,11 @@ def transcribe(problem: Problem, *, ipopt: dict | None = None) -> Transcription:
     nlp = {"x": w, "p": TS, "f": TAU, "g": G}
     opts = {"ipopt": IPOPT_DEFAULTS | (ipopt or {}), "print_time": False, "record_time": True}
     solver = ca.nlpsol("legopt", "ipopt", nlp, opts)
-    lbw = np.concatenate([np.zeros(n), [-np.inf]])     # τ ≥ λmax / t_s ≥ 0 follows from the minors
+    # τ ≥ λmax / t_s ≥ 0 follows from the minors; a bound just below zero (τ = 1 at the start) keeps
+    # IPOPT's iterates from diving far below it, where a 2×2 minor is positive on its wrong branch
+    # (ideal-leg: 353 iterations to 42).  A bound at exactly 0 puts a barrier on τ at R = 0 and left
+    # a bounds-only two-link problem uncertified (tests/test_certificate.py)
+    lbw = np.concatenate([np.zeros(n), [TAU_FLOOR]])
     ubw = np.concatenate([np.ones(n), [np.inf]])
     own = [i for i, r in enumerate(rows) if r.kind != "bound"]      # the certificate needs only these rows
     Gc = G[own] if own else ca.MX(0, 1)
