@@ -135,9 +135,12 @@ def batch_R(problem: Problem, X: np.ndarray, *, scenario: int = 0, threads: int 
 
 
 def solve(problem: Problem, *, starts: int = 1, seed: int = 0, ipopt: Mapping | None = None,
-          cancelled: Callable[[], bool] | None = None, progress: Callable[[int, int, bool], None] | None = None) -> Solution:
-    """Minimise the worst-case σ_max by IPOPT from ``starts`` seeded starting points (the problem's
-    own first), each result re-verified on the independent joint-space route with a numpy SVD and
+          cancelled: Callable[[], bool] | None = None, progress: Callable[[int, int, bool], None] | None = None,
+          workers: int = 1, start_method: str = "seeded") -> Solution:
+    """Minimise the worst-case σ_max by IPOPT from ``starts`` starting points (the problem's own
+    first; the others the best separated points of a low-discrepancy sample screened in one batch,
+    or ``start_method="uniform"`` for seeded uniform draws), on ``workers`` forked processes (the
+    same result as one), each result re-verified on the independent joint-space route with a numpy SVD and
     certified first-order stationary.  ``Solution.status`` is 'solved', 'failed' or 'infeasible',
     said plainly, with ``status_basis`` saying why.  ``cancelled()`` is asked before each IPOPT run
     (a stop raises ``KeyboardInterrupt``); ``progress(done, total, accepted)`` after each start.
@@ -146,11 +149,13 @@ def solve(problem: Problem, *, starts: int = 1, seed: int = 0, ipopt: Mapping | 
     the box, the rounds, and the last finite ``Solution``."""
     if problem.ranges:
         from legopt.solving.exchange import solve_ranges
+        if start_method != "seeded":
+            raise ValueError("solve: a problem with landing ranges takes the seeded starts only")
         return solve_ranges(problem, starts=starts, seed=seed, ipopt=dict(ipopt) if ipopt else None,
-                            cancelled=cancelled, progress=progress)
+                            cancelled=cancelled, progress=progress, workers=workers)
     from legopt.solving.solution import solve as _solve
     return _solve(problem, starts=starts, seed=seed, ipopt=dict(ipopt) if ipopt else None, cancelled=cancelled,
-                  progress=progress)
+                  progress=progress, workers=workers, start_method=start_method)
 
 
 def export(solution: Solution, out: str | Path, *, force: bool = False, simulation: Sequence | None = None) -> list[Path]:

@@ -310,7 +310,8 @@ def cmd_solve(args) -> int:
             def progress(done, total, ok):
                 accepted.append(ok)
                 step(accepted=f"{sum(accepted)}/{done}")
-            sol = legopt.solve(problem, starts=args.starts, seed=args.seed, cancelled=lambda: bool(_signalled), progress=progress)
+            sol = legopt.solve(problem, starts=args.starts, seed=args.seed, cancelled=lambda: bool(_signalled), progress=progress,
+                               workers=args.workers or min(args.starts, os.cpu_count() or 1))
         _stop_if_signalled()
         ranged = sol if problem.ranges else None
         if ranged is not None:
@@ -498,8 +499,11 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--out", default=".", metavar="DIR", help="output folder (default: .)")
     sw.set_defaults(run=cmd_sweep)
     so = with_problem("solve", "find the design with the least worst-case shock (IPOPT)")
-    so.add_argument("--starts", type=_positive_int, default=1, metavar="K", help="seeded multi-start: K starting points")
-    so.add_argument("--seed", type=int, default=0, help="seed for the multi-start draws (default 0)")
+    so.add_argument("--starts", type=_positive_int, default=1, metavar="K",
+                    help="multi-start: the problem's own start and the best K-1 of a low-discrepancy sample screened in one batch")
+    so.add_argument("--seed", type=int, default=0, help="seed for the sample's random shift (default 0)")
+    so.add_argument("--workers", type=_positive_int, metavar="N",
+                    help="processes the starts run on (default: one per core, at most K); the result does not depend on it")
     so.add_argument("--init", metavar="FILE", help="start the free parameters from an exported params.yaml")
     so.add_argument("--out", metavar="DIR", help="write params.yaml, result.json, report.md, report.html and figures there")
     so.add_argument("--force", action="store_true", help="overwrite DIR even if it holds another problem's results")

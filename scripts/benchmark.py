@@ -158,7 +158,9 @@ CPP_DEFINES = ("-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=
                "-DEIGEN_MAX_ALIGN_BYTES=16", "-DEIGEN_MAX_STATIC_ALIGN_BYTES=16")
 
 
-CPP_ARCH = tuple(os.environ.get("LEGOPT_BENCH_CPP_ARCH", "-march=native").split())
+# the pin wheel targets generic x86-64: built with -march=native (or x86-64-v3) this route crashed
+# inside Pinocchio at model construction (Eigen ABI against the wheel's library), so it keeps the wheel's target
+CPP_ARCH = tuple(os.environ.get("LEGOPT_BENCH_CPP_ARCH", "").split())
 
 
 def cpp_route(fair, X, repeats):

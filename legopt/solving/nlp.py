@@ -265,8 +265,20 @@ def run_start(tr: Transcription, z0: np.ndarray, index: int = 0) -> Start:
                  seconds=seconds, t=float(w[tr.n_free]) * t_s, t_scale=t_s, history=history)
 
 
-def start_points(tr: Transcription, starts: int, seed: int) -> list[np.ndarray]:
-    """The problem's own start first, then seeded uniform draws in the box."""
-    rng = np.random.default_rng(seed)
+START_METHODS = ("seeded", "uniform")
+
+
+def start_points(tr: Transcription, starts: int, seed: int, method: str = "seeded") -> list[np.ndarray]:
+    """The problem's own start first, then ``starts − 1`` more: "seeded", the best separated points
+    of a low-discrepancy sample screened in one batch (``seeding.py``); "uniform", seeded uniform
+    draws in the box."""
+    if method not in START_METHODS:
+        raise ValueError(f"start method {method!r}; expected one of {', '.join(START_METHODS)}")
     first = tr.z_of({p.name: p.init for p in tr.problem.free})
+    if starts <= 1:
+        return [first]
+    if method == "seeded":
+        from legopt.solving.seeding import seeded_points
+        return [first] + seeded_points(tr.problem, starts - 1, seed, exclude=first)
+    rng = np.random.default_rng(seed)
     return [first] + [rng.uniform(0.0, 1.0, tr.n_free) for _ in range(starts - 1)]

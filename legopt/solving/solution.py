@@ -3,6 +3,9 @@ optimum, and a JSON-ready summary.  Reports and exports build on ``Solution``; n
 """
 from __future__ import annotations
 
+import gc
+import multiprocessing
+import signal
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -219,27 +222,72 @@ def _attempt(tr: Transcription, z0: np.ndarray, index: int, cancelled: Callable[
     return att
 
 
+_FORKED: Transcription | None = None      # the transcription a forked worker inherits
+
+
+def _forked_attempt(job: tuple[int, np.ndarray]) -> tuple[int, Attempt]:
+    i, z0 = job
+    return i, _attempt(_FORKED, z0, i, lambda: False)
+
+
+def _ignore_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)     # the parent answers Ctrl-C and ends the pool
+
+
+def _parallel_attempts(tr: Transcription, points: list[np.ndarray], workers: int,
+                       cancelled: Callable[[], bool], progress) -> list[Attempt]:
+    """The starts in ``workers`` forked processes, which inherit the built solver: nothing is
+    rebuilt, and only the points and the attempts (runs, verification, certificate) are pickled."""
+    global _FORKED
+    _FORKED = tr
+    ctx = multiprocessing.get_context("fork")
+    gc.freeze()              # the collector would otherwise touch, and so copy, every inherited page
+    out: dict[int, Attempt] = {}
+    try:
+        with ctx.Pool(workers, initializer=_ignore_sigint) as pool:
+            for i, att in pool.imap_unordered(_forked_attempt, list(enumerate(points))):
+                if cancelled():
+                    pool.terminate()
+                    raise KeyboardInterrupt
+                out[i] = att
+                if progress is not None:
+                    progress(len(out), len(points), out[i].accepted)
+    finally:
+        _FORKED = None
+        gc.unfreeze()
+    return [out[i] for i in range(len(points))]
+
+
 def solve(problem: Problem, *, starts: int = 1, seed: int = 0, ipopt: dict | None = None,
           transcription: Transcription | None = None, cancelled: Callable[[], bool] | None = None,
-          progress: Callable[[int, int, bool], None] | None = None) -> Solution:
-    """Solve from ``starts`` seeded starting points (the problem's own first) and keep the best
-    accepted one.  'solved' means verified feasible on the independent route and certified
-    first-order stationary (``legopt.solving.certificate``), whatever IPOPT's status, which is
-    reported beside it; 'infeasible' when IPOPT declared every start infeasible and each returned
-    point does violate a constraint; otherwise 'failed'.  ``cancelled`` is asked before every IPOPT
-    run; when it says so the solve stops with ``KeyboardInterrupt``.  ``progress(done, total,
-    accepted)`` is called after each start."""
+          progress: Callable[[int, int, bool], None] | None = None, workers: int = 1,
+          start_method: str = "seeded") -> Solution:
+    """Solve from ``starts`` starting points (the problem's own first, the rest from
+    ``start_points``: by default the best of a low-discrepancy sample) and keep the best accepted
+    one.  'solved' means verified feasible on the independent route and certified first-order
+    stationary (``legopt.solving.certificate``), whatever IPOPT's status, which is reported beside
+    it; 'infeasible' when IPOPT declared every start infeasible and each returned point does violate
+    a constraint; otherwise 'failed'.  ``workers`` > 1 runs the starts in that many forked processes
+    (where the platform forks; the result is the same as a serial solve's).  ``cancelled`` is asked
+    before every IPOPT run; when it says so the solve stops with ``KeyboardInterrupt``.
+    ``progress(done, total, accepted)`` is called after each start."""
     cancelled = cancelled or (lambda: False)
     if starts < 1:
         raise ValueError(f"solve: starts must be at least 1, not {starts}")
+    if workers < 1:
+        raise ValueError(f"solve: workers must be at least 1, not {workers}")
     t0 = time.perf_counter()
     tr = transcription or transcribe(problem, ipopt=ipopt)
     build = time.perf_counter() - t0
-    attempts = []
-    for i, z0 in enumerate(start_points(tr, starts, seed)):
-        attempts.append(_attempt(tr, z0, i, cancelled))
-        if progress is not None:
-            progress(i + 1, starts, attempts[-1].accepted)
+    points = start_points(tr, starts, seed, start_method)
+    if workers > 1 and starts > 1 and "fork" in multiprocessing.get_all_start_methods():
+        attempts = _parallel_attempts(tr, points, min(workers, starts), cancelled, progress)
+    else:
+        attempts = []
+        for i, z0 in enumerate(points):
+            attempts.append(_attempt(tr, z0, i, cancelled))
+            if progress is not None:
+                progress(i + 1, starts, attempts[-1].accepted)
     ok = tuple(a.accepted for a in attempts)
     if any(ok):
         i = min((i for i in range(len(attempts)) if ok[i]), key=lambda i: attempts[i].verification.sigma_max)

@@ -1,0 +1,111 @@
+"""Starting points for multi-start: the best of a large low-discrepancy sample, evaluated in one batch.
+
+The sample is Roberts' R_n sequence (the generalised golden ratio; a Kronecker sequence with low
+discrepancy in any dimension) shifted by a seeded random offset, in the NLP's unit box z ∈ [0, 1]ⁿ.
+One SX function of z gives every scenario's R and every constraint row; it runs through the batch
+kernel (``kernel.py``) on the whole sample.  Points are ranked feasible first by their worst σ_max,
+the rest by their largest violation, and picked greedily so that no two starts lie closer than
+``SEPARATION`` (in z, scaled by √n): the best point of each basin rather than many points of one.
+"""
+from __future__ import annotations
+
+from functools import lru_cache
+
+import casadi as ca
+import numpy as np
+
+from legopt.core import shock
+from legopt.problem.problem import Problem
+from legopt.solving import kernel
+
+SAMPLE = 2048           # points evaluated per seeding (≈ 0.2 ms per scenario for a 3-link leg)
+SEPARATION = 0.1        # the least distance between two starts, × √n in the unit box
+MAX_SCENARIOS = 32      # beyond this the screening function is not built: uniform draws instead
+FEASIBLE_TOL = 1e-9
+
+
+def sample(n: int, count: int, seed: int) -> np.ndarray:
+    """``count`` points of the R_n sequence in [0, 1]ⁿ, shifted by a random offset from ``seed``."""
+    phi = 2.0
+    for _ in range(60):                        # the unique positive root of x^(n+1) = x + 1
+        phi = (1.0 + phi) ** (1.0 / (n + 1))
+    alpha = (1.0 / phi) ** np.arange(1, n + 1)
+    shift = np.random.default_rng(seed).uniform(size=n)
+    return (shift + np.outer(np.arange(1, count + 1), alpha)) % 1.0
+
+
+@lru_cache(maxsize=64)
+def screening_function(problem: Problem) -> tuple[ca.Function, int, int, np.ndarray, np.ndarray]:
+    """z → [vec R of every scenario; every constraint row of every scenario] as one SX function,
+    with R's size m, the scenario count, and the rows' lower and upper limits."""
+    from legopt.solving.nlp import _scenario_outputs, row_groups
+
+    n = len(problem.free)
+    z, tau, ts = ca.SX.sym("z", n), ca.SX.sym("tau"), ca.SX.sym("t_s")
+    groups = row_groups(problem)
+    Rs, rows, lo, hi = [], [], [], []
+    for k in range(len(problem.scenarios)):
+        g, sizes, R = _scenario_outputs(problem, groups, z, tau, ts, {}, k)
+        Rs.append(ca.vec(R))
+        off = 0
+        for grp, size in zip(groups, sizes):
+            if grp.kind != "bound" and k in grp.scenarios:
+                rows.append(g[off:off + size])
+                lo += [grp.lbg] * size
+                hi += [grp.ubg] * size
+            off += size
+    out = ca.vertcat(*Rs, *rows)
+    out = ca.substitute(out, ca.vertcat(tau, ts), ca.DM([1.0, 1.0]))      # constraint rows do not use them
+    return (ca.Function("screen", [z], [out]), int(R.shape[0]), len(problem.scenarios),
+            np.array(lo, float), np.array(hi, float))
+
+
+def screen(problem: Problem, Z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For each row of Z (unit-box points): the worst σ_max over the scenarios and the largest
+    constraint violation (0 where every constraint holds)."""
+    f, m, K, lo, hi = screening_function(problem)
+    try:
+        Y = kernel.compile_function(f)(Z, threads=1)
+    except kernel.KernelError:
+        Y = np.asarray(f.map(Z.shape[0])(Z.T)).T
+    N = Z.shape[0]
+    R = Y[:, : K * m * m].reshape(N, K, m, m).transpose(0, 1, 3, 2)      # vec is column-major
+    worst = shock.singular_values(R.reshape(N * K, m, m))[:, 0].reshape(N, K).max(axis=1)
+    g = Y[:, K * m * m:]
+    scale = np.maximum(1.0, np.abs(np.where(np.isfinite(lo), lo, np.where(np.isfinite(hi), hi, 0.0))))
+    viol = np.maximum(np.nan_to_num(lo - g, nan=np.inf, posinf=np.inf, neginf=0.0),
+                      np.nan_to_num(g - hi, nan=np.inf, posinf=np.inf, neginf=0.0)) / scale
+    viol = viol.max(axis=1) if g.shape[1] else np.zeros(N)
+    viol = np.where(viol > FEASIBLE_TOL, viol, 0.0)
+    worst = np.where(np.isfinite(worst), worst, np.inf)
+    return worst, viol
+
+
+def seeded_points(problem: Problem, count: int, seed: int, *, exclude: np.ndarray | None = None,
+                  size: int = SAMPLE) -> list[np.ndarray]:
+    """``count`` starting points: the best of ``size`` sample points by (violation, σ_max), each at
+    least SEPARATION·√n from the others and from ``exclude`` (the problem's own start)."""
+    n = len(problem.free)
+    if count <= 0:
+        return []
+    if len(problem.scenarios) > MAX_SCENARIOS:
+        rng = np.random.default_rng(seed)
+        return [rng.uniform(0.0, 1.0, n) for _ in range(count)]
+    Z = sample(n, max(size, 4 * count), seed)
+    worst, viol = screen(problem, Z)
+    order = np.lexsort((worst, viol))
+    d_min = SEPARATION * np.sqrt(n)
+    chosen: list[np.ndarray] = [] if exclude is None else [np.asarray(exclude, float)]
+    picked: list[np.ndarray] = []
+    for i in order:
+        if all(np.linalg.norm(Z[i] - c) >= d_min for c in chosen):
+            chosen.append(Z[i])
+            picked.append(Z[i])
+            if len(picked) == count:
+                break
+    for i in order:                           # too few far apart: fill up with the next best
+        if len(picked) == count:
+            break
+        if not any(np.array_equal(Z[i], p) for p in picked):
+            picked.append(Z[i])
+    return picked

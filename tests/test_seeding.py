@@ -1,0 +1,72 @@
+"""Multi-start seeding (``legopt.solving.seeding``) and parallel starts: the sample's spread, the
+screen against the numeric route, the separation of the picks, and a parallel solve that equals the
+serial one."""
+import numpy as np
+import pytest
+
+import legopt
+from legopt.solving import evaluate as ev
+from legopt.solving.nlp import start_points, transcribe
+from legopt.solving.seeding import SEPARATION, sample, screen, seeded_points
+from legopt.solving.solution import solve
+
+
+def test_sample_fills_the_box_more_evenly_than_uniform_draws():
+    Z = sample(2, 1024, seed=3)
+    assert Z.shape == (1024, 2) and Z.min() >= 0 and Z.max() < 1
+    cells = np.histogram2d(Z[:, 0], Z[:, 1], bins=16, range=[[0, 1], [0, 1]])[0]
+    U = np.random.default_rng(3).uniform(size=(1024, 2))
+    cells_u = np.histogram2d(U[:, 0], U[:, 1], bins=16, range=[[0, 1], [0, 1]])[0]
+    assert cells.min() >= 2 and cells.max() <= 6          # 4 per cell on average
+    assert cells.std() < 0.5 * cells_u.std()
+    assert not np.array_equal(sample(2, 8, 3), sample(2, 8, 4))
+    np.testing.assert_array_equal(sample(5, 8, 3), sample(5, 8, 3))
+
+
+def test_screen_matches_the_numeric_route_and_the_constraint_check():
+    problem = legopt.load("knee-extension")         # a mass budget, a dead-mass part
+    tr = transcribe(problem)
+    Z = sample(len(problem.free), 64, seed=1)
+    worst, viol = screen(problem, Z)
+    names = tuple(f.name for f in problem.free)
+    X = np.array([[tr.values_of(z)[n] for n in names] for z in Z])
+    for i in range(0, 64, 8):
+        want = ev.evaluate(problem, dict(zip(names, X[i]))).sigma_max
+        assert abs(worst[i] - want) <= 1e-12 * max(1.0, want)
+    ok, _ = ev.constraints_hold(problem, names, X.T)
+    assert np.array_equal(viol == 0, ok)
+    assert (~ok).any() and ok.any()                 # both kinds in the sample: the check is not vacuous
+
+
+def test_seeded_points_are_separated_and_ranked():
+    problem = legopt.load("knee-extension")
+    tr = transcribe(problem)
+    first = tr.z_of({p.name: p.init for p in problem.free})
+    pts = seeded_points(problem, 5, seed=0, exclude=first)
+    n = len(problem.free)
+    assert len(pts) == 5
+    allp = [first] + pts
+    for i in range(len(allp)):
+        for j in range(i):
+            assert np.linalg.norm(allp[i] - allp[j]) >= SEPARATION * np.sqrt(n) - 1e-12
+    worst, viol = screen(problem, np.array(pts))
+    assert viol[0] == 0 and worst[0] <= np.median(screen(problem, sample(n, 2048, 0))[0])
+    assert len(start_points(tr, 6, 0)) == 6 and np.array_equal(start_points(tr, 6, 0)[0], first)
+    with pytest.raises(ValueError, match="start method"):
+        start_points(tr, 3, 0, "random")
+
+
+def test_parallel_starts_equal_serial_ones():
+    problem = legopt.load("robust-landing")
+    serial = solve(problem, starts=4, workers=1)
+    forked = solve(problem, starts=4, workers=2)
+    assert serial.status == forked.status == "solved"
+    assert serial.sigma_max == forked.sigma_max
+    assert serial.values == forked.values
+    assert [s.iterations for s in serial.starts] == [s.iterations for s in forked.starts]
+    assert serial.converged == forked.converged
+
+
+def test_workers_must_be_positive():
+    with pytest.raises(ValueError, match="workers"):
+        solve(legopt.load("knee-extension"), workers=0)
