@@ -1,6 +1,6 @@
 """legopt's speed and scale, measured side by side in one process.
 
-    python scripts/benchmark.py [--repeats 7] [--json benchmark.json] [--quick]
+    python scripts/benchmark.py [--repeats 7] [--json benchmark.json] [--quick] [--baseline REV]
 
 Every comparison runs the same work by each method, after a warm-up, ``--repeats`` times; the
 tables give the median, the spread (min–max) and the ratio to legopt.  ``--quick`` shrinks every
@@ -12,6 +12,7 @@ import argparse
 import json
 import os
 import platform
+import shutil
 import subprocess
 import sys
 import time
@@ -55,9 +56,9 @@ def us(t: dict, per: int) -> str:
 
 # -- 1. R throughput ---------------------------------------------------------------------------------
 
-def throughput(N: int, repeats: int, out: dict) -> None:
+def throughput(N: int, repeats: int, out: dict, quick: bool = False) -> None:
     """R for N designs by every route, side by side; the kernel's rate against the core's measured peak."""
-    peak = kernel.measured_peak()
+    peak = kernel.measured_peak(0.02 if quick else 0.2)
     threads = os.cpu_count() or 1
     out["peak_flops_per_core"] = peak
     rows = []
@@ -121,7 +122,7 @@ def throughput(N: int, repeats: int, out: dict) -> None:
         res["Pinocchio from Python as a user writes it: one Model/Data, per design an inertia edit + crba + one solve"] = (
             timed(lambda: [fair.R(X[i]) for i in range(M)], repeats), M, 0.0, None, 1)
         res["the same with H affine in the design and numpy's batched solve"] = (timed(lambda: fair.batch(X.T), repeats), N, 0.0, None, 1)
-        cpp = cpp_route(fair, X, repeats)
+        cpp = "a --quick run" if quick else cpp_route(fair, X, repeats)
         if isinstance(cpp, str):
             rows.append(["solo12-stance", f"Pinocchio in C++: not run ({cpp})", "", "", "", "", ""])
         else:
@@ -406,12 +407,146 @@ def scenario_scale(counts, repeats: int, out: dict) -> None:
 
 # -- 5. cold start ----------------------------------------------------------------------------------
 
-def cold_start(repeats: int, out: dict) -> None:
-    cmd = [sys.executable, "-m", "legopt", "evaluate", "fig3", "--json"]
-    t = timed(lambda: subprocess.run(cmd, check=True, capture_output=True), repeats)
-    out["cold_start"] = t
-    table("Cold start", ["command", "wall s, median (min–max)"],
-          [["legopt evaluate fig3 --json (a whole process)", f"{t['median']:.3f} ({t['min']:.3f}–{t['max']:.3f})"]])
+def cold_start(repeats: int, out: dict, quick: bool = False) -> None:
+    """Whole processes, as a user runs them: the installed ``legopt`` command where there is one."""
+    exe = shutil.which("legopt") or None
+    base = [exe] if exe else [sys.executable, "-m", "legopt"]
+    rows = []
+    cmds = [("evaluate fig3 --json", ["evaluate", "fig3", "--json"])]
+    cmds += [(f"solve {n}", ["solve", n]) for n in (["knee-extension"] if quick else design_problems())]
+    for label, args in cmds:
+        t = timed(lambda: subprocess.run(base + args, capture_output=True), repeats)
+        rows.append([f"legopt {label}", f"{t['median'] * 1e3:.0f} ({t['min'] * 1e3:.0f}–{t['max'] * 1e3:.0f})"])
+        out.setdefault("cold_start", []).append({"command": label, **t})
+    imp = timed(lambda: subprocess.run([sys.executable, "-c", "import numpy"], capture_output=True), repeats)
+    bare = timed(lambda: subprocess.run([sys.executable, "-c", "pass"], capture_output=True), repeats)
+    rows.append(["python -c 'import numpy' (for scale)", f"{imp['median'] * 1e3:.0f} ({imp['min'] * 1e3:.0f}–{imp['max'] * 1e3:.0f})"])
+    rows.append(["python -c pass (for scale)", f"{bare['median'] * 1e3:.0f} ({bare['min'] * 1e3:.0f}–{bare['max'] * 1e3:.0f})"])
+    table("Whole processes (wall ms, median (min–max))", ["command", "wall ms"], rows)
+
+
+def design_problems() -> list[str]:
+    from legopt.problem.loading import bundled_names
+    return [n for n in bundled_names() if load(n).free]
+
+
+PROBLEM_TIMES = """
+import json, sys, time, warnings
+warnings.simplefilter("ignore")
+import legopt
+from legopt.solving.nlp import transcribe
+from legopt.solving.solution import solve
+out = {}
+for name in sys.argv[1].split(","):
+    p = legopt.load(name)
+    builds, solves = [], []
+    for _ in range(int(sys.argv[2])):
+        transcribe.cache_clear() if hasattr(transcribe, "cache_clear") else None
+        t0 = time.perf_counter(); tr = transcribe(p); builds.append(time.perf_counter() - t0)
+        t0 = time.perf_counter(); s = solve(p, transcription=tr); solves.append(time.perf_counter() - t0)
+    builds.sort(); solves.sort()
+    out[name] = {"build": builds[len(builds) // 2], "solve": solves[len(solves) // 2], "iterations": s.best.iterations,
+                 "status": s.status, "ipopt": s.best.ipopt_status, "sigma_max": s.sigma_max}
+print(json.dumps(out))
+"""
+
+
+def problem_times(repeats: int, out: dict, baseline: str | None) -> None:
+    """Every bundled design problem: NLP build and solve (one start, verification and certificate
+    included), IPOPT's iterations and status; with ``baseline`` (a git revision) the same measured by
+    that revision's code in a worktree, in the same run."""
+    names = design_problems()
+    here = json.loads(subprocess.run([sys.executable, "-c", PROBLEM_TIMES, ",".join(names), str(repeats)],
+                                     capture_output=True, text=True, check=True).stdout)
+    then = {}
+    if baseline:
+        import tempfile
+        tree = Path(tempfile.mkdtemp(prefix="legopt-baseline-"))
+        subprocess.run(["git", "worktree", "add", "--detach", str(tree), baseline], check=True, capture_output=True)
+        try:
+            env = dict(os.environ, PYTHONPATH=str(tree))
+            r = subprocess.run([sys.executable, "-c", PROBLEM_TIMES, ",".join(names), str(repeats)], capture_output=True,
+                               text=True, env=env, cwd=tree)
+            then = json.loads(r.stdout) if r.returncode == 0 else {}
+        finally:
+            subprocess.run(["git", "worktree", "remove", "--force", str(tree)], capture_output=True)
+    rows = []
+    for n in names:
+        h = here[n]
+        row = [n, f"{h['build'] * 1e3:.0f}", f"{h['solve'] * 1e3:.1f}", str(h["iterations"]), h["ipopt"], f"{h['sigma_max']:.3e}"]
+        if baseline:
+            b = then.get(n)
+            row += ["—"] * 4 if b is None else [f"{b['build'] * 1e3:.0f}", f"{b['solve'] * 1e3:.1f}", str(b["iterations"]),
+                                               f"{h['solve'] / b['solve']:.2f}"]
+        rows.append(row)
+    out["problem_times"] = {"now": here, "baseline": then, "baseline_rev": baseline}
+    header = ["problem", "build ms", "solve ms", "iterations", "IPOPT", "σ_max"]
+    if baseline:
+        header += [f"build ms @{baseline}", f"solve ms @{baseline}", f"iterations @{baseline}", "solve now / then"]
+    table("Every bundled problem: NLP build and one-start solve (median of runs; solve includes verification and certificate)",
+          header, rows)
+
+
+def parallel_starts(repeats: int, out: dict, quick: bool = False) -> None:
+    """``--starts 8`` run serially and on every core, in one process (solver built once)."""
+    from legopt.solving.solution import solve as _solve
+    cores = os.cpu_count() or 1
+    rows = []
+    for name in (("knee-extension",) if quick else ("knee-extension", "quadruped-3d", "solo12-redesign")):
+        problem = load(name)
+        tr = transcribe(problem)
+        _solve(problem, starts=8, transcription=tr)          # the screening kernel built and cached
+        ser = timed(lambda: _solve(problem, starts=8, transcription=tr, workers=1), repeats)
+        par = timed(lambda: _solve(problem, starts=8, transcription=tr, workers=cores), repeats)
+        rows.append([name, f"{ser['median'] * 1e3:.0f}", f"{par['median'] * 1e3:.0f}", f"{ser['median'] / par['median']:.2f}"])
+        out.setdefault("parallel_starts", []).append({"problem": name, "serial_s": ser["median"], "parallel_s": par["median"]})
+    table(f"--starts 8: serial against {cores} forked workers (ms, median)", ["problem", "serial", f"{cores} workers", "speed-up"], rows)
+
+
+def random_design(rng) -> dict:
+    """A random design problem: a template leg, 3–5 of its parameters free in random boxes."""
+    from legopt.legs.templates import TEMPLATES
+    tname = rng.choice(["three-link", "two-link"])
+    T = TEMPLATES[tname]
+    d = T.defaults()
+    cands = [n for n in T.names if d[n] > 0 and not n.endswith("gear")]
+    free = rng.choice(cands, size=min(len(cands), int(rng.integers(3, 6))), replace=False)
+    params = {}
+    for n in free:
+        if n.endswith("angle"):
+            lo, hi = sorted(rng.uniform(45, 135, 2))
+            lo, hi = lo, max(hi, lo + 20)
+        else:
+            lo, hi = d[n] * rng.uniform(0.3, 0.9), d[n] * rng.uniform(1.1, 2.0)
+        params[str(n)] = {"min": float(lo), "max": float(hi), "init": float(rng.uniform(lo, hi))}
+    return {"leg": {"template": tname}, "parameters": params}
+
+
+def seeding_rate(out: dict, quick: bool = False) -> None:
+    """How often ``--starts K`` reaches the global optimum, seeded against uniform starts, on random
+    problems; the global optimum is the best of 48 seeded and 48 uniform starts."""
+    from legopt.solving.solution import solve as _solve
+    rng = np.random.default_rng(7)
+    P = 4 if quick else 30
+    K, seeds = 4, (0, 1, 2)
+    hits = {"seeded": 0, "uniform": 0}
+    total = 0
+    for j in range(P):
+        try:
+            problem = load(random_design(rng), name=f"random-{j}")
+        except Exception:
+            continue
+        tr = transcribe(problem)
+        best = min(_solve(problem, starts=48, transcription=tr, start_method=m, seed=99).sigma_max for m in ("seeded", "uniform"))
+        for seed in seeds:
+            total += 1
+            for m in hits:
+                s = _solve(problem, starts=K, transcription=tr, start_method=m, seed=seed)
+                hits[m] += s.status == "solved" and s.sigma_max <= best * (1 + 1e-6) + 1e-12
+    out["seeding"] = {"problems": P, "runs": total, "starts": K, **hits}
+    table(f"Reaching the global optimum with --starts {K} ({total} runs: {P} random problems × {len(seeds)} seeds)",
+          ["starts", "runs at the global optimum", "rate"],
+          [[m, str(h), f"{h / max(total, 1):.0%}"] for m, h in hits.items()])
 
 
 def main() -> None:
@@ -419,6 +554,7 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--json", default="benchmark.json", help="where to write the figures (default: benchmark.json)")
     ap.add_argument("--quick", action="store_true", help="tiny sizes: a smoke run, not a measurement")
+    ap.add_argument("--baseline", metavar="REV", help="also time every problem with this git revision's code (a worktree)")
     args = ap.parse_args()
     reps = 2 if args.quick else args.repeats
     out = {"machine": {"python": platform.python_version(), "platform": platform.platform(),
@@ -426,11 +562,14 @@ def main() -> None:
                        "casadi": ca.__version__, "numpy": np.__version__}}
     print(f"legopt benchmark — {out['machine']['platform']}, {out['machine']['cpus']} CPUs, Python {out['machine']['python']}, "
           f"CasADi {ca.__version__}; {reps} repeats after a warm-up")
-    steps = [("R throughput", lambda: throughput(200 if args.quick else 10_000, reps, out)),
+    steps = [("R throughput", lambda: throughput(200 if args.quick else 10_000, reps, out, quick=args.quick)),
+             ("every problem's build and solve", lambda: problem_times(reps, out, args.baseline)),
+             ("parallel starts", lambda: parallel_starts(reps, out, quick=args.quick)),
+             ("seeded starts", lambda: seeding_rate(out, quick=args.quick)),
              ("solves", lambda: solves(reps, out, quick=args.quick)),
              ("scale in chain length", lambda: chain_scale([2, 4] if args.quick else [2, 4, 8, 16, 32], reps, out)),
              ("scale in scenarios", lambda: scenario_scale([1, 3] if args.quick else [1, 10, 50, 200], reps, out)),
-             ("cold start", lambda: cold_start(reps, out))]
+             ("whole processes", lambda: cold_start(reps, out, quick=args.quick))]
     t0 = time.perf_counter()
     for k, (what, run) in enumerate(steps, 1):
         print(f"\n[{k}/{len(steps)}, {time.perf_counter() - t0:.0f} s] measuring {what} …", flush=True)

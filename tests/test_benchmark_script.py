@@ -14,11 +14,15 @@ def test_benchmark_quick_run_writes_every_section(tmp_path):
                        capture_output=True, text=True, cwd=tmp_path, timeout=600)
     assert r.returncode == 0, r.stderr
     data = json.loads(out.read_text())
-    assert {"machine", "throughput", "solves", "chain_scale", "scenario_scale", "cold_start"} <= set(data)
+    assert {"machine", "throughput", "solves", "chain_scale", "scenario_scale", "cold_start", "problem_times",
+            "parallel_starts", "seeding", "peak_flops_per_core"} <= set(data)
     assert data["solo12_agreement"] < 1e-9                  # the compared routes compute the same R
     for row in data["solves"]:
         assert row["sigma_max"] >= 0 and row["seconds"] > 0
-    for section in ("R throughput", "Solves", "Scale in chain length", "Scale in scenarios", "Cold start"):
+    assert data["seeding"]["runs"] > 0 and data["peak_flops_per_core"] > 0
+    assert any(row["method"].startswith("kernel") and row["gflops"] > 0 for row in data["throughput"])
+    for section in ("R throughput", "Every bundled problem", "--starts 8", "Reaching the global optimum", "Solves",
+                    "Scale in chain length", "Scale in scenarios", "Whole processes"):
         assert section in r.stdout
 
 
