@@ -127,7 +127,8 @@ def throughput(N: int, repeats: int, out: dict, quick: bool = False) -> None:
             rows.append(["solo12-stance", f"Pinocchio in C++: not run ({cpp})", "", "", "", "", ""])
         else:
             (t, Rc, build) = cpp
-            res["the same route in C++ against the pin wheel (g++ -O3 -march=native)"] = (t, N, build, None, 1)
+            arch = " ".join(CPP_ARCH) if CPP_ARCH else "for the wheel's generic x86-64"
+            res[f"the same route in C++ against the pin wheel (g++ -O3 {arch})"] = (t, N, build, None, 1)
             out["solo12_cpp_agreement"] = float(np.abs(batch_R(problem, names, X[:50]) - Rc[:50]).max())
 
         def check_route():

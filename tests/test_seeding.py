@@ -56,15 +56,28 @@ def test_seeded_points_are_separated_and_ranked():
         start_points(tr, 3, 0, "random")
 
 
-def test_parallel_starts_equal_serial_ones():
+def test_parallel_starts_equal_serial_ones(monkeypatch):
+    from legopt.solving import solution
     problem = legopt.load("robust-landing")
     serial = solve(problem, starts=4, workers=1)
-    forked = solve(problem, starts=4, workers=2)
+    forks = []
+    real = solution._parallel_attempts
+    monkeypatch.setattr(solution, "FORK_WORTH_S", 0.0)              # fork even for this quick problem
+    monkeypatch.setattr(solution, "_parallel_attempts", lambda *a, **k: forks.append(1) or real(*a, **k))
+    done = []
+    forked = solve(problem, starts=4, workers=2, progress=lambda d, t, ok: done.append((d, t)))
+    assert forks == [1] and sorted(done) == [(1, 4), (2, 4), (3, 4), (4, 4)]
     assert serial.status == forked.status == "solved"
     assert serial.sigma_max == forked.sigma_max
     assert serial.values == forked.values
     assert [s.iterations for s in serial.starts] == [s.iterations for s in forked.starts]
     assert serial.converged == forked.converged
+
+
+def test_quick_problems_stay_serial(monkeypatch):
+    from legopt.solving import solution
+    monkeypatch.setattr(solution, "_parallel_attempts", lambda *a, **k: pytest.fail("forked for a 10 ms problem"))
+    assert solve(legopt.load("knee-extension"), starts=3, workers=2).status == "solved"
 
 
 def test_workers_must_be_positive():

@@ -234,8 +234,18 @@ def _ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)     # the parent answers Ctrl-C and ends the pool
 
 
+FORK_WORTH_S = 0.2      # fork for the remaining starts when they would take this long serially
+
+
+def _worth_forking(first: Attempt, remaining: int, workers: int) -> bool:
+    """The problem's own start runs here first; the rest go to forked workers only when, at its
+    pace, they would take longer than FORK_WORTH_S (a pool costs 15–40 ms to start, measured)."""
+    return (workers > 1 and remaining > 1 and "fork" in multiprocessing.get_all_start_methods()
+            and sum(r.seconds for r in first.runs) * remaining >= FORK_WORTH_S)
+
+
 def _parallel_attempts(tr: Transcription, points: list[np.ndarray], workers: int,
-                       cancelled: Callable[[], bool], progress) -> list[Attempt]:
+                       cancelled: Callable[[], bool], progress, first: int = 0) -> list[Attempt]:
     """The starts in ``workers`` forked processes, which inherit the built solver: nothing is
     rebuilt, and only the points and the attempts (runs, verification, certificate) are pickled."""
     global _FORKED
@@ -245,7 +255,8 @@ def _parallel_attempts(tr: Transcription, points: list[np.ndarray], workers: int
     out: dict[int, Attempt] = {}
     try:
         with ctx.Pool(workers, initializer=_ignore_sigint) as pool:
-            for i, att in pool.imap_unordered(_forked_attempt, list(enumerate(points))):
+            for i, att in pool.imap_unordered(_forked_attempt, [(first + j, z) for j, z in enumerate(points)]):
+                i -= first
                 if cancelled():
                     pool.terminate()
                     raise KeyboardInterrupt
@@ -280,14 +291,16 @@ def solve(problem: Problem, *, starts: int = 1, seed: int = 0, ipopt: dict | Non
     tr = transcription or transcribe(problem, ipopt=ipopt)
     build = time.perf_counter() - t0
     points = start_points(tr, starts, seed, start_method)
-    if workers > 1 and starts > 1 and "fork" in multiprocessing.get_all_start_methods():
-        attempts = _parallel_attempts(tr, points, min(workers, starts), cancelled, progress)
-    else:
-        attempts = []
-        for i, z0 in enumerate(points):
-            attempts.append(_attempt(tr, z0, i, cancelled))
-            if progress is not None:
-                progress(i + 1, starts, attempts[-1].accepted)
+    attempts: list[Attempt] = []
+    for i, z0 in enumerate(points):
+        if i == 1 and _worth_forking(attempts[0], starts - 1, workers):
+            rest = _parallel_attempts(tr, points[1:], min(workers, starts - 1), cancelled,
+                                      None if progress is None else lambda d, t, ok: progress(d + 1, starts, ok), first=1)
+            attempts += rest
+            break
+        attempts.append(_attempt(tr, z0, i, cancelled))
+        if progress is not None:
+            progress(i + 1, starts, attempts[-1].accepted)
     ok = tuple(a.accepted for a in attempts)
     if any(ok):
         i = min((i for i in range(len(attempts)) if ok[i]), key=lambda i: attempts[i].verification.sigma_max)
