@@ -414,7 +414,7 @@ def cold_start(repeats: int, out: dict, quick: bool = False) -> None:
     base = [exe] if exe else [sys.executable, "-m", "legopt"]
     rows = []
     cmds = [("evaluate fig3 --json", ["evaluate", "fig3", "--json"])]
-    cmds += [(f"solve {n}", ["solve", n]) for n in (["knee-extension"] if quick else design_problems())]
+    cmds += [(f"solve {n}", ["solve", n]) for n in ([] if quick else design_problems())]
     for label, args in cmds:
         t = timed(lambda: subprocess.run(base + args, capture_output=True), repeats)
         rows.append([f"legopt {label}", f"{t['median'] * 1e3:.0f} ({t['min'] * 1e3:.0f}–{t['max'] * 1e3:.0f})"])
@@ -452,11 +452,11 @@ print(json.dumps(out))
 """
 
 
-def problem_times(repeats: int, out: dict, baseline: str | None) -> None:
+def problem_times(repeats: int, out: dict, baseline: str | None, quick: bool = False) -> None:
     """Every bundled design problem: NLP build and solve (one start, verification and certificate
     included), IPOPT's iterations and status; with ``baseline`` (a git revision) the same measured by
     that revision's code in a worktree, in the same run."""
-    names = design_problems()
+    names = ["knee-extension", "ideal-leg"] if quick else design_problems()
     here = json.loads(subprocess.run([sys.executable, "-c", PROBLEM_TIMES, ",".join(names), str(repeats)],
                                      capture_output=True, text=True, check=True).stdout)
     then = {}
@@ -528,8 +528,9 @@ def seeding_rate(out: dict, quick: bool = False) -> None:
     problems; the global optimum is the best of 48 seeded and 48 uniform starts."""
     from legopt.solving.solution import solve as _solve
     rng = np.random.default_rng(7)
-    P = 4 if quick else 30
-    K, seeds = 4, (0, 1, 2)
+    P = 2 if quick else 30
+    K, seeds = 4, ((0,) if quick else (0, 1, 2))
+    ref = 8 if quick else 48
     hits = {"seeded": 0, "uniform": 0}
     total = 0
     for j in range(P):
@@ -538,7 +539,7 @@ def seeding_rate(out: dict, quick: bool = False) -> None:
         except Exception:
             continue
         tr = transcribe(problem)
-        best = min(_solve(problem, starts=48, transcription=tr, start_method=m, seed=99).sigma_max for m in ("seeded", "uniform"))
+        best = min(_solve(problem, starts=ref, transcription=tr, start_method=m, seed=99).sigma_max for m in ("seeded", "uniform"))
         for seed in seeds:
             total += 1
             for m in hits:
@@ -564,7 +565,7 @@ def main() -> None:
     print(f"legopt benchmark — {out['machine']['platform']}, {out['machine']['cpus']} CPUs, Python {out['machine']['python']}, "
           f"CasADi {ca.__version__}; {reps} repeats after a warm-up")
     steps = [("R throughput", lambda: throughput(200 if args.quick else 10_000, reps, out, quick=args.quick)),
-             ("every problem's build and solve", lambda: problem_times(reps, out, args.baseline)),
+             ("every problem's build and solve", lambda: problem_times(1 if args.quick else reps, out, args.baseline, quick=args.quick)),
              ("parallel starts", lambda: parallel_starts(reps, out, quick=args.quick)),
              ("seeded starts", lambda: seeding_rate(out, quick=args.quick)),
              ("solves", lambda: solves(reps, out, quick=args.quick)),

@@ -156,3 +156,13 @@ def test_bad_input_is_refused():
 def test_measured_peak_is_a_rate():
     peak = kernel.measured_peak(seconds=0.02, repeats=2)
     assert 1e8 < peak < 1e13
+
+
+def test_loading_a_kernel_leaves_the_process_floating_point_state_alone(tmp_path, monkeypatch):
+    """A kernel built with -ffast-math would set flush-to-zero for the whole process when loaded."""
+    monkeypatch.setenv("LEGOPT_CACHE_DIR", str(tmp_path))
+    x = ca.SX.sym("x", 1)
+    kernel.compile_function.__wrapped__(ca.Function("tiny", [x], [x * 0.5]))     # built and loaded afresh
+    smallest_normal = np.array([2.2250738585072014e-308])
+    assert (smallest_normal / 2)[0] > 0                    # subnormals survive in numpy
+    assert kernel.compile_function(ca.Function("t2", [x], [x * 0.5]))(np.array([[smallest_normal[0]]]))[0, 0] > 0

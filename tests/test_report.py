@@ -141,7 +141,8 @@ def test_solve_can_start_from_an_exported_parameter_set(exported):
     assert again["status"] == "solved"
     assert abs(again["sigma_max"] - res["sigma_max"]) <= 1e-8
     if name == "knee-extension":      # a warm start helps a regular optimum; at ideal-leg's R = 0 it does not
-        assert again["iterations"] <= res["iterations"]
+        cold = json.loads(legopt("solve", name, "--json", cwd=d).stdout)        # from the problem's own start
+        assert again["iterations"] <= cold["iterations"]
 
 
 def test_a_changed_problem_file_is_reported_when_reloading(tmp_path):

@@ -25,7 +25,10 @@ import numpy as np
 
 LANES = 8                 # doubles per vector: one AVX-512 register (two AVX2 ones, split by gcc)
 MIN_ROWS_PER_THREAD = 1024   # below this a thread costs more than it saves (~30 µs to start)
-FLAGS = ("-O3", "-march=native", "-fno-math-errno", "-fno-trapping-math", "-ffast-math", "-fno-finite-math-only", "-fopenmp", "-fschedule-insns", "-fsched-pressure", "-fPIC", "-shared")
+# not -ffast-math: a shared object linked with it sets flush-to-zero for the whole process on load
+# (crtfastmath), which changed every other computation in it (hypothesis noticed)
+FLAGS = ("-O3", "-march=native", "-fno-math-errno", "-fno-trapping-math", "-freciprocal-math", "-fopenmp",
+         "-fschedule-insns", "-fsched-pressure", "-fPIC", "-shared")
 
 
 class KernelError(RuntimeError):

@@ -4,7 +4,9 @@ optimum, and a JSON-ready summary.  Reports and exports build on ``Solution``; n
 from __future__ import annotations
 
 import gc
-import multiprocessing
+import os
+import pickle
+import selectors
 import signal
 import time
 from collections.abc import Callable
@@ -222,51 +224,102 @@ def _attempt(tr: Transcription, z0: np.ndarray, index: int, cancelled: Callable[
     return att
 
 
-_FORKED: Transcription | None = None      # the transcription a forked worker inherits
-
-
-def _forked_attempt(job: tuple[int, np.ndarray]) -> tuple[int, Attempt]:
-    i, z0 = job
-    return i, _attempt(_FORKED, z0, i, lambda: False)
-
-
-def _ignore_sigint() -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)     # the parent answers Ctrl-C and ends the pool
-
-
+POLL_S = 0.05           # how often the parent asks ``cancelled`` while forked starts run
 FORK_WORTH_S = 0.2      # fork for the remaining starts when they would take this long serially
 
 
 def _worth_forking(first: Attempt, remaining: int, workers: int) -> bool:
     """The problem's own start runs here first; the rest go to forked workers only when, at its
-    pace, they would take longer than FORK_WORTH_S (a pool costs 15–40 ms to start, measured)."""
-    return (workers > 1 and remaining > 1 and "fork" in multiprocessing.get_all_start_methods()
+    pace, they would take longer than FORK_WORTH_S (forking costs 10–40 ms, measured)."""
+    return (workers > 1 and remaining > 1 and hasattr(os, "fork")
             and sum(r.seconds for r in first.runs) * remaining >= FORK_WORTH_S)
+
+
+def _child(tr: Transcription, jobs: list[tuple[int, np.ndarray]], out: int) -> None:
+    """A forked worker: its share of the starts, each attempt pickled down the pipe as it ends.
+    It leaves Ctrl-C to the parent, dies at once on SIGTERM or SIGKILL, and never returns into the
+    parent's code (``os._exit``)."""
+    code = 1
+    try:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        for i, z0 in jobs:
+            frame = pickle.dumps((i, _attempt(tr, z0, i, lambda: False)))
+            _write_all(out, len(frame).to_bytes(8, "little") + frame)
+        os.close(out)
+        code = 0
+    finally:
+        os._exit(code)
+
+
+def _write_all(fd: int, data: bytes) -> None:
+    view = memoryview(data)
+    while view:
+        view = view[os.write(fd, view):]
+
+
+def _read_exactly(fd: int, n: int) -> bytes | None:
+    """n bytes from the pipe, or None at its end (a worker that ended before writing them)."""
+    chunks, left = [], n
+    while left:
+        b = os.read(fd, left)
+        if not b:
+            return None
+        chunks.append(b)
+        left -= len(b)
+    return b"".join(chunks)
 
 
 def _parallel_attempts(tr: Transcription, points: list[np.ndarray], workers: int,
                        cancelled: Callable[[], bool], progress, first: int = 0) -> list[Attempt]:
     """The starts in ``workers`` forked processes, which inherit the built solver: nothing is
-    rebuilt, and only the points and the attempts (runs, verification, certificate) are pickled."""
-    global _FORKED
-    _FORKED = tr
-    ctx = multiprocessing.get_context("fork")
-    gc.freeze()              # the collector would otherwise touch, and so copy, every inherited page
+    rebuilt, and only the attempts (runs, verification, certificate) come back, pickled.  Worker k
+    takes starts k, k + workers, …; the parent reads them as they end, asks ``cancelled`` every
+    POLL_S, and kills and reaps every worker before it returns or raises (no orphans)."""
+    jobs = [(first + j, z) for j, z in enumerate(points)]
+    pids, readers = [], []
     out: dict[int, Attempt] = {}
+    gc.freeze()              # the collector would otherwise touch, and so copy, every inherited page
     try:
-        with ctx.Pool(workers, initializer=_ignore_sigint) as pool:
-            for i, att in pool.imap_unordered(_forked_attempt, [(first + j, z) for j, z in enumerate(points)]):
-                i -= first
+        for k in range(workers):
+            r, w = os.pipe()
+            pid = os.fork()
+            if pid == 0:
+                os.close(r)
+                _child(tr, jobs[k::workers], w)
+            os.close(w)
+            pids.append(pid)
+            readers.append(r)
+        with selectors.DefaultSelector() as sel:
+            for fd in readers:
+                sel.register(fd, selectors.EVENT_READ)
+            while len(out) < len(points) and sel.get_map():
                 if cancelled():
-                    pool.terminate()
                     raise KeyboardInterrupt
-                out[i] = att
-                if progress is not None:
-                    progress(len(out), len(points), out[i].accepted)
+                for key, _ in sel.select(timeout=POLL_S):
+                    head = _read_exactly(key.fd, 8)
+                    frame = None if head is None else _read_exactly(key.fd, int.from_bytes(head, "little"))
+                    if frame is None:                  # the worker ended: done, or died
+                        sel.unregister(key.fd)
+                        continue
+                    i, att = pickle.loads(frame)
+                    out[i - first] = att
+                    if progress is not None:
+                        progress(len(out), len(points), att.accepted)
+        missing = [first + j for j in range(len(points)) if j not in out]
+        if missing:
+            raise RuntimeError(f"forked workers ended without the results of starts {missing}")
     finally:
-        _FORKED = None
+        for pid in pids:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            os.waitpid(pid, 0)
+        for fd in readers:
+            os.close(fd)
         gc.unfreeze()
-    return [out[i] for i in range(len(points))]
+    return [out[j] for j in range(len(points))]
 
 
 def solve(problem: Problem, *, starts: int = 1, seed: int = 0, ipopt: dict | None = None,
