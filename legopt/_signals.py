@@ -20,9 +20,18 @@ def _early(signum, frame) -> None:
     os._exit(128 + signum)
 
 
+_COMMAND: list[bool] = []
+
+
+def is_command() -> bool:
+    """Whether this process is the ``legopt`` command (decided when legopt was first imported)."""
+    return bool(_COMMAND and _COMMAND[0])
+
+
 def install_if_command() -> None:
     argv0 = sys.argv[0] if sys.argv else ""
-    if argv0 == "-m" or os.path.basename(argv0) == "legopt":
+    _COMMAND[:] = [argv0 == "-m" or os.path.basename(argv0) == "legopt"]
+    if _COMMAND[0]:
         os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, _early)

@@ -20,6 +20,7 @@ import numpy as np
 
 import legopt
 from legopt import NO_VALUE, LegError, ProblemError
+from legopt._signals import is_command
 
 EXIT_BAD_INPUT = 2
 MAX_STARTS = 1000            # --starts
@@ -597,6 +598,13 @@ def _interrupted() -> int:
     signum = _signalled[0] if _signalled else signal.SIGINT
     kept = f"; {_KEPT[0]}" if _KEPT else "; nothing was exported"
     print(f"legopt: interrupted by {signal.Signals(signum).name}{kept}", file=sys.stderr)
+    if is_command():
+        # end here with the status we said: an interrupt that landed inside an import (the solver's
+        # modules are imported on first use) otherwise made the interpreter exit by SIGINT (−2)
+        # after main had returned 130 (seen once in 16 runs at 0.35 s)
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(128 + int(signum))
     return 128 + int(signum)
 
 

@@ -235,18 +235,21 @@ def _worth_forking(first: Attempt, remaining: int, workers: int) -> bool:
             and sum(r.seconds for r in first.runs) * remaining >= FORK_WORTH_S)
 
 
-def _child(tr: Transcription, jobs: list[tuple[int, np.ndarray]], out: int) -> None:
-    """A forked worker: its share of the starts, each attempt pickled down the pipe as it ends.
-    It leaves Ctrl-C to the parent, dies at once on SIGTERM or SIGKILL, and never returns into the
-    parent's code (``os._exit``)."""
+def _child(tr: Transcription, jobs: dict[int, np.ndarray], inp: int, out: int) -> None:
+    """A forked worker: reads a start's index from ``inp`` (−1: stop), runs that start and writes
+    its attempt, pickled and length-framed, to ``out``; again until told to stop.  It leaves Ctrl-C
+    to the parent, dies at once on SIGTERM or SIGKILL, and never returns into the parent's code."""
     code = 1
     try:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
-        for i, z0 in jobs:
-            frame = pickle.dumps((i, _attempt(tr, z0, i, lambda: False)))
+        while True:
+            head = _read_exactly(inp, 8)
+            i = -1 if head is None else int.from_bytes(head, "little", signed=True)
+            if i < 0:
+                break
+            frame = pickle.dumps((i, _attempt(tr, jobs[i], i, lambda: False)))
             _write_all(out, len(frame).to_bytes(8, "little") + frame)
-        os.close(out)
         code = 0
     finally:
         os._exit(code)
@@ -273,25 +276,36 @@ def _read_exactly(fd: int, n: int) -> bytes | None:
 def _parallel_attempts(tr: Transcription, points: list[np.ndarray], workers: int,
                        cancelled: Callable[[], bool], progress, first: int = 0) -> list[Attempt]:
     """The starts in ``workers`` forked processes, which inherit the built solver: nothing is
-    rebuilt, and only the attempts (runs, verification, certificate) come back, pickled.  Worker k
-    takes starts k, k + workers, …; the parent reads them as they end, asks ``cancelled`` every
-    POLL_S, and kills and reaps every worker before it returns or raises (no orphans)."""
-    jobs = [(first + j, z) for j, z in enumerate(points)]
-    pids, readers = [], []
+    rebuilt; the parent hands each worker the next start when it returns one (so a slow start does
+    not hold up the rest) and gets back only the attempts (runs, verification, certificate),
+    pickled.  It asks ``cancelled`` every POLL_S, and kills and reaps every worker before it
+    returns or raises (no orphans)."""
+    jobs = {first + j: z for j, z in enumerate(points)}
+    order = iter(sorted(jobs))
+    pids, fds, to_child = [], [], {}
     out: dict[int, Attempt] = {}
+
+    def hand(fd_out: int) -> None:
+        _write_all(fd_out, next(order, -1).to_bytes(8, "little", signed=True))
+
     gc.freeze()              # the collector would otherwise touch, and so copy, every inherited page
     try:
-        for k in range(workers):
-            r, w = os.pipe()
+        for _ in range(workers):
+            down_r, down_w = os.pipe()                  # parent → worker: start indices
+            up_r, up_w = os.pipe()                      # worker → parent: attempts
             pid = os.fork()
             if pid == 0:
-                os.close(r)
-                _child(tr, jobs[k::workers], w)
-            os.close(w)
+                os.close(down_w)
+                os.close(up_r)
+                _child(tr, jobs, down_r, up_w)
+            os.close(down_r)
+            os.close(up_w)
             pids.append(pid)
-            readers.append(r)
+            fds += [down_w, up_r]
+            to_child[up_r] = down_w
+            hand(down_w)
         with selectors.DefaultSelector() as sel:
-            for fd in readers:
+            for fd in to_child:
                 sel.register(fd, selectors.EVENT_READ)
             while len(out) < len(points) and sel.get_map():
                 if cancelled():
@@ -299,11 +313,12 @@ def _parallel_attempts(tr: Transcription, points: list[np.ndarray], workers: int
                 for key, _ in sel.select(timeout=POLL_S):
                     head = _read_exactly(key.fd, 8)
                     frame = None if head is None else _read_exactly(key.fd, int.from_bytes(head, "little"))
-                    if frame is None:                  # the worker ended: done, or died
+                    if frame is None:                  # the worker ended: told to stop, or died
                         sel.unregister(key.fd)
                         continue
                     i, att = pickle.loads(frame)
                     out[i - first] = att
+                    hand(to_child[key.fd])
                     if progress is not None:
                         progress(len(out), len(points), att.accepted)
         missing = [first + j for j in range(len(points)) if j not in out]
@@ -316,7 +331,7 @@ def _parallel_attempts(tr: Transcription, points: list[np.ndarray], workers: int
             except ProcessLookupError:
                 pass
             os.waitpid(pid, 0)
-        for fd in readers:
+        for fd in fds:
             os.close(fd)
         gc.unfreeze()
     return [out[j] for j in range(len(points))]
