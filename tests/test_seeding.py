@@ -83,3 +83,15 @@ def test_quick_problems_stay_serial(monkeypatch):
 def test_workers_must_be_positive():
     with pytest.raises(ValueError, match="workers"):
         solve(legopt.load("knee-extension"), workers=0)
+
+
+def test_screen_rows_agree_between_the_kernel_and_casadi():
+    """The screening function (a vector output) through both batch routes of ``rows_of``."""
+    from legopt.solving.evaluate import rows_of
+    from legopt.solving.seeding import screening_function
+    problem = legopt.load("robust-landing")
+    f = screening_function(problem)[0]
+    Z = sample(len(problem.free), 37, 0)
+    a, b = rows_of(f, Z, method="kernel"), rows_of(f, Z, method="casadi")
+    assert a.shape == b.shape == (37, f.size1_out(0))
+    np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * max(1.0, np.abs(b).max()))

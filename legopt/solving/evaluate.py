@@ -146,8 +146,14 @@ def batch_R(problem: Problem, names: tuple[str, ...], X: np.ndarray, scenario: i
     else "casadi" (with a warning, once)."""
     if method not in BATCH_METHODS:
         raise ValueError(f"batch_R: method {method!r}; expected one of {', '.join(BATCH_METHODS)}")
-    X = np.asarray(X, dtype=float)
     f = shock_function(problem, names, scenario, jit=method == "casadi-jit")
+    return rows_of(f, np.asarray(X, dtype=float), method=method, threads=threads)
+
+
+def rows_of(f: ca.Function, X: np.ndarray, *, method: str = "auto", threads: int | None = None) -> np.ndarray:
+    """``f`` (one dense input, one output) at each row of X: N × f's output shape (N × r, or N × r × c
+    for a matrix), by the batch kernel or CasADi's mapped function, as ``batch_R``'s ``method``
+    says.  Every batch evaluation in legopt goes through here."""
     if method in ("auto", "kernel"):
         try:
             return kernel.compile_function(f)(X, threads=threads)
@@ -155,10 +161,9 @@ def batch_R(problem: Problem, names: tuple[str, ...], X: np.ndarray, scenario: i
             if method == "kernel":
                 raise
             _warn_fallback(str(err))
-    N = X.shape[0]
-    Rs = np.asarray(_mapped(f, N)(X.T))
-    k = Rs.shape[0]
-    return Rs.reshape(k, N, k).transpose(1, 0, 2)     # casadi stacks the batch column-wise
+    N, r, c = X.shape[0], f.size1_out(0), f.size2_out(0)
+    Y = np.asarray(_mapped(f, N)(X.T)).reshape(r, N, c).transpose(1, 0, 2)   # casadi stacks the batch column-wise
+    return Y if c > 1 else Y[:, :, 0]
 
 
 @lru_cache(maxsize=1)

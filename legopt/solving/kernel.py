@@ -36,8 +36,8 @@ class KernelError(RuntimeError):
 
 
 # CasADi operation → C, on vector values a, b (lane-wise loops for what vector types lack)
-_BINARY = {"ADD": "{a} + {b}", "SUB": "{a} - {b}", "MUL": "{a} * {b}", "DIV": "quot({a}, {b})"}
-_UNARY = {"NEG": "-{a}", "SQ": "{a} * {a}", "TWICE": "{a} + {a}", "INV": "quot(one, {a})", "ASSIGN": "{a}"}
+_BINARY = {"ADD": "{a} + {b}", "SUB": "{a} - {b}", "MUL": "{a} * {b}", "DIV": "{a} / {b}"}
+_UNARY = {"NEG": "-{a}", "SQ": "{a} * {a}", "TWICE": "{a} + {a}", "INV": "1.0 / {a}", "ASSIGN": "{a}"}
 _LANEWISE1 = {"SQRT": "sqrt", "SIN": "sin", "COS": "cos", "TAN": "tan", "EXP": "exp", "LOG": "log",
               "FABS": "fabs", "ASIN": "asin", "ACOS": "acos", "ATAN": "atan", "SINH": "sinh", "COSH": "cosh",
               "TANH": "tanh", "FLOOR": "floor", "CEIL": "ceil", "ERF": "erf", "LOG1P": "log1p", "EXPM1": "expm1",
@@ -123,11 +123,10 @@ def source(f: ca.Function, name: str = "legopt_kernel") -> tuple[str, int, int]:
 #define L {LANES}
 {_SIMD_DECLS}
 typedef double vd __attribute__((vector_size(L * sizeof(double))));
-static inline vd quot(vd a, vd b) {{ return a / b; }}
 
 /* one design per lane: x[j] holds input j of L designs, y[z] output entry z */
 __attribute__((noinline)) static void lanes(const vd *restrict x, vd *restrict y) {{
-  const vd zero = {{0}}, one = zero + 1.0; (void)one;
+  const vd zero = {{0}};
   vd {work};
 {chr(10).join(body)}
 }}

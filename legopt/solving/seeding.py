@@ -16,7 +16,7 @@ import numpy as np
 
 from legopt.core import shock
 from legopt.problem.problem import Problem
-from legopt.solving import kernel
+from legopt.solving.evaluate import rows_of
 
 SAMPLE = 2048           # points evaluated per seeding (≈ 0.2 ms per scenario for a 3-link leg)
 SEPARATION = 0.1        # the least distance between two starts, × √n in the unit box
@@ -64,10 +64,7 @@ def screen(problem: Problem, Z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """For each row of Z (unit-box points): the worst σ_max over the scenarios and the largest
     constraint violation (0 where every constraint holds)."""
     f, m, K, lo, hi = screening_function(problem)
-    try:
-        Y = kernel.compile_function(f)(Z, threads=1)
-    except kernel.KernelError:
-        Y = np.asarray(f.map(Z.shape[0])(Z.T)).T
+    Y = rows_of(f, Z, threads=1)          # one thread: a study's workers call this side by side
     N = Z.shape[0]
     R = Y[:, : K * m * m].reshape(N, K, m, m).transpose(0, 1, 3, 2)      # vec is column-major
     worst = shock.singular_values(R.reshape(N * K, m, m))[:, 0].reshape(N, K).max(axis=1)
