@@ -235,7 +235,7 @@ def _positive_int(text: str) -> int:
 
 def _print_solution(sol) -> None:
     p, v, base = sol.problem, sol.verification, sol.baseline
-    print(f"{p.name}: {sol.status.upper()} — IPOPT: {sol.best.ipopt_status}, {sol.best.iterations} iterations, "
+    print(f"{p.name}: {sol.status.upper()} — {sol.best.said}, "
           f"{sol.best.seconds * 1000:.1f} ms; {sol.converged_count} of {len(sol.starts)} starts accepted")
     print(f"  because: {sol.status_basis}")
     block = "in-plane 2×2 block of R" if sol.planar else "3×3 R"
@@ -249,8 +249,8 @@ def _print_solution(sol) -> None:
     if len(sol.starts) > 1:
         for i, (st, ok, r) in enumerate(zip(sol.starts, sol.converged, sol.restarts)):
             again = f", {r} restart{'s' if r != 1 else ''}" if r else ""
-            print(f"  start {i + 1}: {'accepted' if ok else 'not accepted'} — IPOPT {st.ipopt_status}, "
-                  f"{st.iterations} iterations{again}, bound sqrt(t) = {np.sqrt(max(st.t, 0.0)):.6e}")
+            print(f"  start {i + 1}: {'accepted' if ok else 'not accepted'} — {st.said}{again}, "
+                  f"bound sqrt(t) = {np.sqrt(max(st.t, 0.0)):.6e}")
     print("free parameters:")
     for f in p.free:
         mark = "  (at a bound)" if f.name in v.at_bounds else ""

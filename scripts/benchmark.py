@@ -446,15 +446,24 @@ for name in sys.argv[1].split(","):
         t0 = time.perf_counter(); tr = transcribe(p); builds.append(time.perf_counter() - t0)
         t0 = time.perf_counter(); s = solve(p, transcription=tr); solves.append(time.perf_counter() - t0)
     builds.sort(); solves.sort()
+    solver = getattr(s.best, "solver", "IPOPT")
     out[name] = {"build": builds[len(builds) // 2], "solve": solves[len(solves) // 2], "iterations": s.best.iterations,
-                 "status": s.status, "ipopt": s.best.ipopt_status, "sigma_max": s.sigma_max}
+                 "status": s.status, "ipopt": s.best.ipopt_status, "solver": solver, "sigma_max": s.sigma_max}
+    if solver != "IPOPT":                      # the same problem on IPOPT alone, for comparison
+        alone = []
+        for _ in range(int(sys.argv[2])):
+            t0 = time.perf_counter(); a = solve(p, transcription=tr, zero_first=False); alone.append(time.perf_counter() - t0)
+        alone.sort()
+        out[name + " (IPOPT alone)"] = {"build": out[name]["build"], "solve": alone[len(alone) // 2], "iterations": a.best.iterations,
+                                        "status": a.status, "ipopt": a.best.ipopt_status, "solver": "IPOPT", "sigma_max": a.sigma_max}
 print(json.dumps(out))
 """
 
 
 def problem_times(repeats: int, out: dict, baseline: str | None, quick: bool = False) -> None:
     """Every bundled design problem: NLP build and solve (one start, verification and certificate
-    included), IPOPT's iterations and status; with ``baseline`` (a git revision) the same measured by
+    included), the solver's iterations and status (where Gauss–Newton found R = 0, IPOPT alone beside
+    it); with ``baseline`` (a git revision) the same measured by
     that revision's code in a worktree, in the same run."""
     names = ["knee-extension", "ideal-leg"] if quick else design_problems()
     here = json.loads(subprocess.run([sys.executable, "-c", PROBLEM_TIMES, ",".join(names), str(repeats)],
@@ -472,16 +481,17 @@ def problem_times(repeats: int, out: dict, baseline: str | None, quick: bool = F
         finally:
             subprocess.run(["git", "worktree", "remove", "--force", str(tree)], capture_output=True)
     rows = []
-    for n in names:
+    for n in here:
         h = here[n]
-        row = [n, f"{h['build'] * 1e3:.0f}", f"{h['solve'] * 1e3:.1f}", str(h["iterations"]), h["ipopt"], f"{h['sigma_max']:.3e}"]
+        how = h["ipopt"] if h.get("solver", "IPOPT") == "IPOPT" else f"{h['solver']} (IPOPT {h['ipopt']})"
+        row = [n, f"{h['build'] * 1e3:.0f}", f"{h['solve'] * 1e3:.1f}", str(h["iterations"]), how, f"{h['sigma_max']:.3e}"]
         if baseline:
-            b = then.get(n)
+            b = then.get(n.removesuffix(" (IPOPT alone)"))
             row += ["—"] * 4 if b is None else [f"{b['build'] * 1e3:.0f}", f"{b['solve'] * 1e3:.1f}", str(b["iterations"]),
                                                f"{h['solve'] / b['solve']:.2f}"]
         rows.append(row)
     out["problem_times"] = {"now": here, "baseline": then, "baseline_rev": baseline}
-    header = ["problem", "build ms", "solve ms", "iterations", "IPOPT", "σ_max"]
+    header = ["problem", "build ms", "solve ms", "iterations", "solver status", "σ_max"]
     if baseline:
         header += [f"build ms @{baseline}", f"solve ms @{baseline}", f"iterations @{baseline}", "solve now / then"]
     table("Every bundled problem: NLP build and one-start solve (median of runs; solve includes verification and certificate)",

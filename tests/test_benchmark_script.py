@@ -20,6 +20,8 @@ def test_benchmark_quick_run_writes_every_section(tmp_path):
     for row in data["solves"]:
         assert row["sigma_max"] >= 0 and row["seconds"] > 0
     assert data["seeding"]["runs"] > 0 and data["peak_flops_per_core"] > 0
+    now = data["problem_times"]["now"]
+    assert now["ideal-leg"]["solver"] == "Gauss-Newton" and now["ideal-leg (IPOPT alone)"]["ipopt"] == "Solve_Succeeded"
     assert any(row["method"].startswith("kernel") and row["gflops"] > 0 for row in data["throughput"])
     for section in ("R throughput", "Every bundled problem", "--starts 8", "Reaching the global optimum", "Solves",
                     "Scale in chain length", "Scale in scenarios", "Whole processes"):

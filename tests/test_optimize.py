@@ -24,8 +24,9 @@ def test_ideal_leg_solve_finds_the_papers_leg(tmp_path):
     r = legopt("solve", "ideal-leg", "--json", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
-    assert out["status"] == "solved" and out["ipopt_status"] == "Solve_Succeeded"
-    assert out["sigma_max"] <= 1e-8
+    # a zero is generic here (5 free parameters, 4 equations R = 0): Gauss–Newton finds it, not IPOPT
+    assert out["status"] == "solved" and out["solver"] == "Gauss-Newton" and out["ipopt_status"] == "Not_Run"
+    assert out["sigma_max"] <= 1e-10 and out["certificate"]["global_zero"]
     p = out["parameters"]
     assert abs(p["a1"] * p["b1"] - p["r1"] ** 2) <= 1e-6
     assert abs(p["a2"] * p["b2"] - p["r2"] ** 2) <= 1e-6
@@ -185,8 +186,17 @@ def test_an_infeasible_problem_is_said_plainly_with_exit_1(tmp_path):
     assert text.returncode == 1 and "INFEASIBLE" in text.stdout and "VIOLATED" in text.stdout
 
 
+def test_ipopt_alone_also_finds_the_papers_leg():
+    """The same optimum on the NLP, with the Gauss–Newton search for R = 0 switched off."""
+    sol = solve(load("ideal-leg"), zero_first=False)
+    assert sol.status == "solved" and sol.best.solver == "IPOPT" and sol.best.ipopt_status == "Solve_Succeeded"
+    assert sol.sigma_max <= 1e-10 and abs(sol.values["ankle_angle"] - 90.0) <= 0.01
+    v = sol.values
+    assert abs(0.2 * v["b1"] - v["r1"] ** 2) <= 1e-6 and abs(0.25 * v["b2"] - v["r2"] ** 2) <= 1e-6
+
+
 def test_a_solve_that_runs_out_of_iterations_is_failed_not_solved():
-    sol = solve(load("ideal-leg"), ipopt={"max_iter": 3})
+    sol = solve(load("ideal-leg"), ipopt={"max_iter": 3}, zero_first=False)
     assert sol.status == "failed" and sol.best.ipopt_status == "Maximum_Iterations_Exceeded"
 
 
@@ -249,5 +259,5 @@ def test_ipopt_claiming_infeasible_at_a_certified_optimum_is_solved_and_says_so(
         from dataclasses import replace
         return replace(real(tr, z0, index), ipopt_status="Infeasible_Problem_Detected", success=False)
     monkeypatch.setattr(S, "run_start", lying)
-    sol = solve(load("ideal-leg"))
+    sol = solve(load("ideal-leg"), zero_first=False)
     assert sol.status == "solved" and "IPOPT said Infeasible_Problem_Detected" in sol.status_basis

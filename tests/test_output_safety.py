@@ -144,7 +144,7 @@ def test_a_signal_stops_the_work_exports_nothing_and_says_so(old_set, tmp_path, 
     old, old_print = old_set
     d = tmp_path / "o"
     shutil.copytree(old, d)
-    p = subprocess.Popen([PY, "-m", "legopt", "solve", "ideal-leg", "--starts", "200", "--out", str(d)],
+    p = subprocess.Popen([PY, "-m", "legopt", "solve", "ideal-leg", "--starts", "1000", "--out", str(d)],
                          cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     time.sleep(delay)
     p.send_signal(getattr(signal, signame))
@@ -162,7 +162,7 @@ def test_a_signal_while_the_command_is_still_importing_is_one_line(tmp_path, sig
     """Sent as soon as legopt's own imports are under way (``-X importtime`` reports each import as
     it finishes; ``legopt._version`` comes right after the early handler is installed), long before
     the CLI's handler: one line and the usual status, no traceback."""
-    p = subprocess.Popen([PY, "-X", "importtime", "-m", "legopt", "solve", "ideal-leg", "--starts", "200"],
+    p = subprocess.Popen([PY, "-X", "importtime", "-m", "legopt", "solve", "ideal-leg", "--starts", "1000"],
                          cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     seen = []
     for line in p.stderr:

@@ -85,7 +85,8 @@ def test_report_numbers_are_the_computed_ones(exported):
     assert shock["worst case"][1] == fmt_sigma(base.sigma_max)
     checks = dict((r[0], r[1]) for r in by_header[("check", "value")])
     assert checks["IPOPT return status"] == res["ipopt_status"]
-    assert checks["IPOPT iterations"] == str(res["iterations"])
+    assert checks["solver iterations"] == str(res["iterations"])
+    assert checks["solver"].startswith(res["solver"].replace("-", "–"))
     assert checks["σ_max, independent joint-space route + numpy SVD"] == fmt_sigma(res["sigma_max"])
     assert checks["starts accepted (verified and certified)"] == f"{res['starts']['converged']} of 2"
     cons = {row[0]: row for row in by_header[("constraint", "baseline", "optimum", "limit", "at the optimum")]}

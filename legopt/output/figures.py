@@ -236,34 +236,41 @@ def singular_value_bars(path: Path, labels: Sequence[str], baseline: Sequence[np
     plt.close(fig)
 
 
-def solver_history(path: Path, history: dict) -> None:
-    """IPOPT's objective t and primal constraint violation per iteration."""
+def solver_history(path: Path, history: dict, solver: str = "IPOPT") -> None:
+    """The solver's objective t per iteration and, for IPOPT, its primal constraint violation
+    (Gauss–Newton keeps the box by projection and leaves the constraints to the verification)."""
     plt = _pyplot()
     from matplotlib.ticker import MaxNLocator
     fig, (a, b) = plt.subplots(1, 2, figsize=(8.4, 3.4), dpi=120)
     obj = np.asarray(history.get("obj", []), float)
     inf = np.asarray(history.get("inf_pr", []), float)
+    label = f"{solver} iteration"
 
     def positive(ax, y, color):          # a log axis cannot show zeros: leave them out, and say so
         it = np.arange(len(y))
         keep = y > 0
         ax.plot(it[keep], y[keep], marker=".", color=color)
         ax.set_yscale("log")
-        ax.set_xlabel("IPOPT iteration")
+        ax.set_xlabel(label)
         return int((~keep).sum())
 
     it = np.arange(len(obj))
     pos, neg = obj > 0, obj < 0
     a.plot(it[pos], obj[pos], ".", color="tab:blue", label="t > 0")
-    if neg.any():                        # IPOPT's iterates can dive below zero (τ has no lower bound)
+    if neg.any():                        # IPOPT's iterates can dive a little below zero (τ ≥ −1e-4)
         a.plot(it[neg], -obj[neg], "o", mfc="none", mec="tab:orange", ms=4, label="t < 0, shown as |t|")
         a.legend(fontsize=7)
     if (pos | neg).any():
         a.set_yscale("log")
-    a.set_xlabel("IPOPT iteration")
-    a.set_ylabel("objective t (a bound on σ_max²)")
-    zeros = positive(b, inf, "tab:purple")
-    b.set_ylabel("constraint violation" + (f"\n({zeros} zero values not shown)" if zeros else ""))
+    a.set_xlabel(label)
+    a.set_ylabel("objective t (a bound on σ_max²)" if solver == "IPOPT" else "σ_max² (worst scenario)")
+    if inf.size:
+        zeros = positive(b, inf, "tab:purple")
+        b.set_ylabel("constraint violation" + (f"\n({zeros} zero values not shown)" if zeros else ""))
+    else:
+        b.text(0.5, 0.5, f"{solver} keeps the bounds;\nthe constraints are checked\nat its end", ha="center",
+               va="center", transform=b.transAxes)
+        b.axis("off")
     for ax in (a, b):
         ax.grid(True, alpha=0.3)
         ax.xaxis.set_major_locator(MaxNLocator(integer=True))

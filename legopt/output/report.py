@@ -68,8 +68,10 @@ def draw_figures(sol: Solution, base: Verification, folder: Path) -> dict[str, s
                                 [singular_values(R) for R in base.R],
                                 [singular_values(R) for R in sol.verification.R])
     captions[FIGURES["sv"]] = "Every singular value of R per scenario, baseline and optimum (log scale)."
-    figures.solver_history(folder / FIGURES["solver"], sol.best.history)
-    captions[FIGURES["solver"]] = "IPOPT's objective t (a bound on σ_max²) and its constraint violation per iteration."
+    figures.solver_history(folder / FIGURES["solver"], sol.best.history, sol.best.solver)
+    captions[FIGURES["solver"]] = ("IPOPT's objective t (a bound on σ_max²) and its constraint violation per iteration."
+                                   if sol.best.solver == "IPOPT" else
+                                   "σ_max² per Gauss–Newton step on R = 0 (IPOPT was not run: a zero is the global minimum).")
     return captions
 
 
@@ -144,8 +146,9 @@ def _verification_table(sol: Solution) -> Table:
          "σ_max ≈ 0, the global minimum" if sol.certificate.global_zero else f"{sol.certificate.residual:.2e}"
          + (" (certified)" if sol.certificate.certified else " (NOT certified)")],
         ["status rests on", sol.status_basis],
+        ["solver", sol.best.solver if sol.best.solver == "IPOPT" else "Gauss–Newton on R = 0 (σ_max ≥ 0: a zero is the global minimum)"],
         ["IPOPT return status", sol.best.ipopt_status],
-        ["IPOPT iterations", str(sol.best.iterations)],
+        ["solver iterations", str(sol.best.iterations)],
         ["solve wall time", f"{sol.best.seconds * 1000:.1f} ms (NLP built in {sol.build_seconds * 1000:.1f} ms)"],
         ["starts accepted (verified and certified)", f"{sol.converged_count} of {len(sol.starts)}"],
     ])

@@ -230,7 +230,8 @@ def transcribe(problem: Problem, *, ipopt: dict | None = None) -> Transcription:
 
 @dataclass(frozen=True)
 class Start:
-    """One IPOPT run from one starting point."""
+    """One run of a solver from one starting point: IPOPT's (``run_start``), or the Gauss–Newton
+    search for R = 0 (``legopt.solving.zero``), which does not run IPOPT."""
 
     index: int
     z0: np.ndarray
@@ -242,9 +243,18 @@ class Start:
     t: float             # the solver's bound on the worst σ_max², τ t_s
     t_scale: float
     history: dict        # per iteration: obj (t, unscaled), inf_pr, inf_du
+    solver: str = "IPOPT"          # or "Gauss-Newton"
 
     def values(self, tr: Transcription) -> dict[str, float]:
         return tr.values_of(np.clip(self.w[: tr.n_free], 0.0, 1.0))
+
+    @property
+    def said(self) -> str:
+        """What the solver said, in words: IPOPT's return status and iterations, or the Gauss–Newton
+        steps to R = 0."""
+        if self.solver == "IPOPT":
+            return f"IPOPT: {self.ipopt_status}, {self.iterations} iterations"
+        return f"Gauss–Newton reached R = 0 in {self.iterations} steps (IPOPT not run)"
 
 
 def run_start(tr: Transcription, z0: np.ndarray, index: int = 0) -> Start:

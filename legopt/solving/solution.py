@@ -20,6 +20,7 @@ from legopt.checks.jointspace import joint_space_transmission
 from legopt.solving.sensitivity import sensitivities
 from legopt.solving.certificate import CERT_TOL, Certificate, certify
 from legopt.solving.nlp import Start, Transcription, run_start, start_points, transcribe
+from legopt.solving.zero import zero_possible, zero_start
 from legopt.problem.problem import Problem
 
 RESTARTS = 2             # IPOPT runs after the first from a start whose point is not yet accepted
@@ -138,11 +139,15 @@ class Solution:
         c, v = self.certificate, self.verification
         if self.status == "solved":
             how = "σ_max ≈ 0, the global minimum" if c.global_zero else f"first-order certificate residual {c.residual:.1e}"
-            return f"verified feasible on the joint-space route and certified stationary ({how}); IPOPT said {self.best.ipopt_status}"
+            return f"verified feasible on the joint-space route and certified stationary ({how}); {self._said}"
         if not v.feasible:
-            return f"a constraint is violated at the best point found; IPOPT said {self.best.ipopt_status}"
-        return (f"feasible but not certified stationary (residual {c.residual:.1e} > {CERT_TOL:g}); "
-                f"IPOPT said {self.best.ipopt_status}")
+            return f"a constraint is violated at the best point found; {self._said}"
+        return f"feasible but not certified stationary (residual {c.residual:.1e} > {CERT_TOL:g}); {self._said}"
+
+    @property
+    def _said(self) -> str:
+        b = self.best
+        return f"IPOPT said {b.ipopt_status}" if b.solver == "IPOPT" else b.said
 
     @property
     def converged_count(self) -> int:
@@ -162,7 +167,7 @@ class Solution:
     def as_json(self) -> dict:
         p, v = self.problem, self.verification
         return {
-            "problem": p.name, "status": self.status, "ipopt_status": self.best.ipopt_status,
+            "problem": p.name, "status": self.status, "solver": self.best.solver, "ipopt_status": self.best.ipopt_status,
             "iterations": self.best.iterations, "solve_seconds": self.best.seconds,
             "build_seconds": self.build_seconds, "sigma_max": self.sigma_max,
             "solver_t": self.best.t, "solver_bound": self.solver_bound,
@@ -175,7 +180,7 @@ class Solution:
             "constraints": [c.as_json() for c in v.constraints], "at_bounds": list(v.at_bounds),
             "certificate": self.certificate.as_json(), "status_basis": self.status_basis,
             "starts": {"requested": len(self.starts), "converged": self.converged_count,
-                       "runs": [{"ipopt_status": s.ipopt_status, "iterations": s.iterations,
+                       "runs": [{"solver": s.solver, "ipopt_status": s.ipopt_status, "iterations": s.iterations,
                                  "seconds": s.seconds, "sigma_bound": float(np.sqrt(max(s.t, 0.0))),
                                  "accepted": ok, "restarts": r}
                                 for s, ok, r in zip(self.starts, self.converged, self.restarts)]},
@@ -204,11 +209,23 @@ class Attempt:
         return self.verification.feasible and self.certificate.certified
 
 
-def _attempt(tr: Transcription, z0: np.ndarray, index: int, cancelled: Callable[[], bool]) -> Attempt:
-    """IPOPT from z0; while the point it returns is not verified feasible and certified, up to
-    ``RESTARTS`` more runs from that point, each with its own t_s.  A fresh t_s restores the bound's
-    precision near σ = 0, where the first t_s (scaled to the start) leaves t too coarse, and a fresh
-    barrier moves IPOPT off plateaus where it stalled."""
+def _attempt(tr: Transcription, z0: np.ndarray, index: int, cancelled: Callable[[], bool],
+             zero_first: bool = True) -> Attempt:
+    """First, where zeros are generic (``zero.zero_possible``), Gauss–Newton from z0 on R = 0, kept
+    when its point is verified feasible at σ_max ≈ 0.  Otherwise IPOPT from z0; while the point it
+    returns is not verified feasible and certified, up to ``RESTARTS`` more runs from that point,
+    each with its own t_s.  A fresh t_s restores the bound's precision near σ = 0, where the first
+    t_s (scaled to the start) leaves t too coarse, and a fresh barrier moves IPOPT off plateaus
+    where it stalled."""
+    if zero_first and zero_possible(tr):
+        if cancelled():
+            raise KeyboardInterrupt
+        run = zero_start(tr, z0, index)
+        if run is not None:
+            values = run.values(tr)
+            att = Attempt((run,), verify(tr.problem, values), certify(tr, values))
+            if att.accepted:
+                return att
     runs: list[Start] = []
     z = z0
     for _ in range(1 + RESTARTS):
@@ -235,7 +252,7 @@ def _worth_forking(first: Attempt, remaining: int, workers: int) -> bool:
             and sum(r.seconds for r in first.runs) * remaining >= FORK_WORTH_S)
 
 
-def _child(tr: Transcription, jobs: dict[int, np.ndarray], inp: int, out: int) -> None:
+def _child(tr: Transcription, jobs: dict[int, np.ndarray], inp: int, out: int, zero_first: bool) -> None:
     """A forked worker: reads a start's index from ``inp`` (−1: stop), runs that start and writes
     its attempt, pickled and length-framed, to ``out``; again until told to stop.  It leaves Ctrl-C
     to the parent, dies at once on SIGTERM or SIGKILL, and never returns into the parent's code."""
@@ -248,7 +265,7 @@ def _child(tr: Transcription, jobs: dict[int, np.ndarray], inp: int, out: int) -
             i = -1 if head is None else int.from_bytes(head, "little", signed=True)
             if i < 0:
                 break
-            frame = pickle.dumps((i, _attempt(tr, jobs[i], i, lambda: False)))
+            frame = pickle.dumps((i, _attempt(tr, jobs[i], i, lambda: False, zero_first)))
             _write_all(out, len(frame).to_bytes(8, "little") + frame)
         code = 0
     finally:
@@ -274,7 +291,7 @@ def _read_exactly(fd: int, n: int) -> bytes | None:
 
 
 def _parallel_attempts(tr: Transcription, points: list[np.ndarray], workers: int,
-                       cancelled: Callable[[], bool], progress, first: int = 0) -> list[Attempt]:
+                       cancelled: Callable[[], bool], progress, first: int = 0, zero_first: bool = True) -> list[Attempt]:
     """The starts in ``workers`` forked processes, which inherit the built solver: nothing is
     rebuilt; the parent hands each worker the next start when it returns one (so a slow start does
     not hold up the rest) and gets back only the attempts (runs, verification, certificate),
@@ -297,7 +314,7 @@ def _parallel_attempts(tr: Transcription, points: list[np.ndarray], workers: int
             if pid == 0:
                 os.close(down_w)
                 os.close(up_r)
-                _child(tr, jobs, down_r, up_w)
+                _child(tr, jobs, down_r, up_w, zero_first)
             os.close(down_r)
             os.close(up_w)
             pids.append(pid)
@@ -340,14 +357,16 @@ def _parallel_attempts(tr: Transcription, points: list[np.ndarray], workers: int
 def solve(problem: Problem, *, starts: int = 1, seed: int = 0, ipopt: dict | None = None,
           transcription: Transcription | None = None, cancelled: Callable[[], bool] | None = None,
           progress: Callable[[int, int, bool], None] | None = None, workers: int = 1,
-          start_method: str = "seeded") -> Solution:
+          start_method: str = "seeded", zero_first: bool = True) -> Solution:
     """Solve from ``starts`` starting points (the problem's own first, the rest from
     ``start_points``: by default the best of a low-discrepancy sample) and keep the best accepted
     one.  'solved' means verified feasible on the independent route and certified first-order
     stationary (``legopt.solving.certificate``), whatever IPOPT's status, which is reported beside
     it; 'infeasible' when IPOPT declared every start infeasible and each returned point does violate
     a constraint; otherwise 'failed'.  ``workers`` > 1 runs the starts in that many forked processes
-    (where the platform forks; the result is the same as a serial solve's).  ``cancelled`` is asked
+    (where the platform forks; the result is the same as a serial solve's).  ``zero_first`` False
+    skips the Gauss–Newton search for R = 0 (``legopt.solving.zero``) and runs IPOPT from every
+    start.  ``cancelled`` is asked
     before every IPOPT run; when it says so the solve stops with ``KeyboardInterrupt``.
     ``progress(done, total, accepted)`` is called after each start."""
     cancelled = cancelled or (lambda: False)
@@ -363,10 +382,11 @@ def solve(problem: Problem, *, starts: int = 1, seed: int = 0, ipopt: dict | Non
     for i, z0 in enumerate(points):
         if i == 1 and _worth_forking(attempts[0], starts - 1, workers):
             rest = _parallel_attempts(tr, points[1:], min(workers, starts - 1), cancelled,
-                                      None if progress is None else lambda d, t, ok: progress(d + 1, starts, ok), first=1)
+                                      None if progress is None else lambda d, t, ok: progress(d + 1, starts, ok), first=1,
+                                      zero_first=zero_first)
             attempts += rest
             break
-        attempts.append(_attempt(tr, z0, i, cancelled))
+        attempts.append(_attempt(tr, z0, i, cancelled, zero_first))
         if progress is not None:
             progress(i + 1, starts, attempts[-1].accepted)
     ok = tuple(a.accepted for a in attempts)
