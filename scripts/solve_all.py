@@ -43,11 +43,12 @@ def main() -> int:
         export(sol, Path(args.out) / name, force=True)
         wall = time.perf_counter() - t0
         base = evaluate(problem).sigma_max
-        rows.append((name, sol.status, base, sol.sigma_max, sol.best.ipopt_status, sol.best.iterations,
+        how = sol.best.ipopt_status if sol.best.solver == "IPOPT" else sol.best.solver
+        rows.append((name, sol.status, base, sol.sigma_max, how, sol.best.iterations,
                      f"{sum(sol.converged)}/{len(sol.starts)}", wall))
         print(f"[{i}/{len(names)}] {name}: {sol.status}, sigma_max {base:.4e} -> {sol.sigma_max:.4e} "
               f"({wall:.1f} s, report in {Path(args.out) / name}/report.html)", flush=True)
-    head = ("problem", "status", "baseline σ_max", "optimum σ_max", "IPOPT status", "iter", "starts", "wall s")
+    head = ("problem", "status", "baseline σ_max", "optimum σ_max", "solver status", "iter", "starts", "wall s")
     print()
     print(f"{head[0]:<16} {head[1]:<8} {head[2]:>14} {head[3]:>14} {head[4]:<20} {head[5]:>5} {head[6]:>6} {head[7]:>7}")
     for r in rows:

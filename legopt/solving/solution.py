@@ -242,14 +242,28 @@ def _attempt(tr: Transcription, z0: np.ndarray, index: int, cancelled: Callable[
 
 
 POLL_S = 0.05           # how often the parent asks ``cancelled`` while forked starts run
-FORK_WORTH_S = 0.2      # fork for the remaining starts when they would take this long serially
+FORK_WORTH_S = 0.2      # fork when the starts would take this long serially (forking costs 10–40 ms)
+CALLS_PER_START = 40    # an IPOPT start costs about this many Hessian + Jacobian evaluations
 
 
-def _worth_forking(first: Attempt, remaining: int, workers: int) -> bool:
-    """The problem's own start runs here first; the rest go to forked workers only when, at its
-    pace, they would take longer than FORK_WORTH_S (forking costs 10–40 ms, measured)."""
-    return (workers > 1 and remaining > 1 and hasattr(os, "fork")
-            and sum(r.seconds for r in first.runs) * remaining >= FORK_WORTH_S)
+def _start_estimate(tr: Transcription, z0: np.ndarray) -> float:
+    """An IPOPT start's wall time, guessed before running one: CALLS_PER_START times one evaluation
+    of the Lagrangian's Hessian and the constraints' Jacobian at z0 (the measured ratio of a start
+    to that pair is 20–55 over the bundled problems, with IPOPT's own per-iteration work in it)."""
+    w = np.concatenate([z0, [1.0]])
+    t_s = tr.t_scale(z0)
+    hess, jac = tr.solver.get_function("nlp_hess_l"), tr.solver.get_function("nlp_jac_g")
+    t0 = time.perf_counter()
+    hess(w, t_s, 1.0, np.ones(len(tr.rows)))
+    jac(w, t_s)
+    return CALLS_PER_START * (time.perf_counter() - t0)
+
+
+def _worth_forking(tr: Transcription, points: list[np.ndarray], workers: int) -> bool:
+    """Fork every start to workers, decided before any runs (so that all of them run in parallel),
+    when they would take FORK_WORTH_S or more serially by ``_start_estimate``."""
+    return (workers > 1 and len(points) > 1 and hasattr(os, "fork")
+            and _start_estimate(tr, points[0]) * len(points) >= FORK_WORTH_S)
 
 
 def _child(tr: Transcription, jobs: dict[int, np.ndarray], inp: int, out: int, zero_first: bool) -> None:
@@ -291,13 +305,13 @@ def _read_exactly(fd: int, n: int) -> bytes | None:
 
 
 def _parallel_attempts(tr: Transcription, points: list[np.ndarray], workers: int,
-                       cancelled: Callable[[], bool], progress, first: int = 0, zero_first: bool = True) -> list[Attempt]:
+                       cancelled: Callable[[], bool], progress, zero_first: bool = True) -> list[Attempt]:
     """The starts in ``workers`` forked processes, which inherit the built solver: nothing is
     rebuilt; the parent hands each worker the next start when it returns one (so a slow start does
     not hold up the rest) and gets back only the attempts (runs, verification, certificate),
     pickled.  It asks ``cancelled`` every POLL_S, and kills and reaps every worker before it
     returns or raises (no orphans)."""
-    jobs = {first + j: z for j, z in enumerate(points)}
+    jobs = dict(enumerate(points))
     order = iter(sorted(jobs))
     pids, fds, to_child = [], [], {}
     out: dict[int, Attempt] = {}
@@ -334,11 +348,11 @@ def _parallel_attempts(tr: Transcription, points: list[np.ndarray], workers: int
                         sel.unregister(key.fd)
                         continue
                     i, att = pickle.loads(frame)
-                    out[i - first] = att
+                    out[i] = att
                     hand(to_child[key.fd])
                     if progress is not None:
                         progress(len(out), len(points), att.accepted)
-        missing = [first + j for j in range(len(points)) if j not in out]
+        missing = [j for j in range(len(points)) if j not in out]
         if missing:
             raise RuntimeError(f"forked workers ended without the results of starts {missing}")
     finally:
@@ -379,16 +393,13 @@ def solve(problem: Problem, *, starts: int = 1, seed: int = 0, ipopt: dict | Non
     build = time.perf_counter() - t0
     points = start_points(tr, starts, seed, start_method)
     attempts: list[Attempt] = []
-    for i, z0 in enumerate(points):
-        if i == 1 and _worth_forking(attempts[0], starts - 1, workers):
-            rest = _parallel_attempts(tr, points[1:], min(workers, starts - 1), cancelled,
-                                      None if progress is None else lambda d, t, ok: progress(d + 1, starts, ok), first=1,
-                                      zero_first=zero_first)
-            attempts += rest
-            break
-        attempts.append(_attempt(tr, z0, i, cancelled, zero_first))
-        if progress is not None:
-            progress(i + 1, starts, attempts[-1].accepted)
+    if _worth_forking(tr, points, workers):
+        attempts = _parallel_attempts(tr, points, min(workers, starts), cancelled, progress, zero_first=zero_first)
+    else:
+        for i, z0 in enumerate(points):
+            attempts.append(_attempt(tr, z0, i, cancelled, zero_first))
+            if progress is not None:
+                progress(i + 1, starts, attempts[-1].accepted)
     ok = tuple(a.accepted for a in attempts)
     if any(ok):
         i = min((i for i in range(len(attempts)) if ok[i]), key=lambda i: attempts[i].verification.sigma_max)
