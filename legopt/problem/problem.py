@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 import reprlib
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, replace
 from types import MappingProxyType
 
@@ -240,26 +240,57 @@ class Problem:
         si = {}
         for spec in self.template.params:
             v = env[spec.name]
-            if not ops.is_casadi(v):
-                why = spec.violation(float(v))
-                if why:
-                    raise LegError(f"{self.source}: parameter {spec.name} = {float(v):g}: {spec.doc} {why}")
+            self._check_param(spec, v)
             si[spec.name] = v * spec.to_si
         parts: dict[str, list[Part]] = {}
-        extents = self.template.extents
         for ps in self.parts:
-            m = self.value_of(ps.mass, env, f"leg.parts.{ps.link} mass")
-            if not ops.is_casadi(m) and not float(m) >= 0:
-                raise LegError(f"{self.source}: part on {ps.link}: mass {ps.mass.text} = {float(m):g} kg is negative")
-            along = self.value_of(ps.at[0], env, f"leg.parts.{ps.link} position")
-            if ps.link in extents and not ops.is_casadi(along) and not 0.0 <= float(along) <= extents[ps.link]:
-                raise LegError(f"{self.source}: part on {ps.link}: position along it {ps.at[0].text} = {float(along):g} m "
-                               f"is outside the link (0 to {extents[ps.link]:.6g} m)")
-            pad = lambda xs: tuple(self.value_of(x, env, f"leg.parts.{ps.link} position") for x in xs) + (0.0,) * (3 - len(xs))
-            parts.setdefault(ps.link, []).append(Part(
-                kind=ps.kind, mass=m, at=pad(ps.at), to=None if ps.to is None else pad(ps.to),
-                radius=0.0 if ps.radius is None else self.value_of(ps.radius, env, f"leg.parts.{ps.link} radius_of_gyration")))
+            parts.setdefault(ps.link, []).append(self._checked_part(ps, env))
         return si, {k: tuple(v) for k, v in parts.items()}
+
+    def _check_param(self, spec: ParamSpec, v: Scalar) -> None:
+        if not ops.is_casadi(v):
+            why = spec.violation(float(v))
+            if why:
+                raise LegError(f"{self.source}: parameter {spec.name} = {float(v):g}: {spec.doc} {why}")
+
+    def _checked_part(self, ps: PartSpec, env: Mapping[str, Scalar]) -> Part:
+        m = self.value_of(ps.mass, env, f"leg.parts.{ps.link} mass")
+        if not ops.is_casadi(m) and not float(m) >= 0:
+            raise LegError(f"{self.source}: part on {ps.link}: mass {ps.mass.text} = {float(m):g} kg is negative")
+        along = self.value_of(ps.at[0], env, f"leg.parts.{ps.link} position")
+        extents = self.template.extents
+        if ps.link in extents and not ops.is_casadi(along) and not 0.0 <= float(along) <= extents[ps.link]:
+            raise LegError(f"{self.source}: part on {ps.link}: position along it {ps.at[0].text} = {float(along):g} m "
+                           f"is outside the link (0 to {extents[ps.link]:.6g} m)")
+        pad = lambda xs: tuple(self.value_of(x, env, f"leg.parts.{ps.link} position") for x in xs) + (0.0,) * (3 - len(xs))
+        return Part(kind=ps.kind, mass=m, at=pad(ps.at), to=None if ps.to is None else pad(ps.to),
+                    radius=0.0 if ps.radius is None else self.value_of(ps.radius, env, f"leg.parts.{ps.link} radius_of_gyration"))
+
+    def point_checker(self, keys: tuple[str, ...], scenario: int) -> Callable[[Mapping[str, float]], None]:
+        """``checked_inputs(environment(point, scenario))`` for many points that set only ``keys``,
+        cheaply: the problem's own environment is checked once, and each point recomputes only the
+        expressions that depend on ``keys`` and reruns only the checks of the template parameters
+        and parts that depend on them (the others are as at the problem's values)."""
+        base = self.environment(None, scenario)
+        self.checked_inputs(base)
+        dep, exprs = set(keys), []
+        for name, ex in self.expressions:
+            if name not in keys and ex.names & dep:
+                dep.add(name)
+                exprs.append((name, ex))
+        specs = [sp for sp in self.template.params if sp.name in dep]
+        parts = [ps for ps in self.parts
+                 if any(ex.names & dep for ex in (ps.mass, *ps.at, *(ps.to or ()), *((ps.radius,) if ps.radius else ())))]
+
+        def check(point: Mapping[str, float]) -> None:
+            env = base | dict(point)
+            for name, ex in exprs:
+                env[name] = self.value_of(ex, env, name)
+            for spec in specs:
+                self._check_param(spec, env[spec.name])
+            for ps in parts:
+                self._checked_part(ps, env)
+        return check
 
     def constraint_scenarios(self, c: Constraint) -> range:
         """The scenarios a constraint is imposed in: every one if it names a scenario parameter or the

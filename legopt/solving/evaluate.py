@@ -211,12 +211,13 @@ def path_sweep(problem: Problem, keys: tuple[str, ...], X: np.ndarray, *, source
             raise ProblemError(source, key, NO_VALUE, f"unknown parameter; known: {', '.join(problem.parameter_names)}")
         for v in X[i]:
             problem.check_value(key, float(v), source)
-    for j in range(X.shape[1]):                  # every point as evaluate would check it: parts, expressions
-        for k in range(len(problem.scenarios)):
+    for k in range(len(problem.scenarios)):      # every point as evaluate would check it: parts, expressions
+        check = problem.point_checker(tuple(keys), k)
+        for j, x in enumerate(X.T.tolist()):
             try:
-                problem.checked_inputs(problem.environment(dict(zip(keys, map(float, X[:, j]))), k))
+                check(dict(zip(keys, x)))
             except LegError as err:
-                raise ProblemError(source, ", ".join(f"{n}={float(x):g}" for n, x in zip(keys, X[:, j])), NO_VALUE, str(err)) from None
+                raise ProblemError(source, ", ".join(f"{n}={float(v):g}" for n, v in zip(keys, X[:, j])), NO_VALUE, str(err)) from None
     worst = np.zeros(X.shape[1])
     for k in range(len(problem.scenarios)):
         if problem.needs_numbers(keys):
