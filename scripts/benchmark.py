@@ -419,11 +419,34 @@ def cold_start(repeats: int, out: dict, quick: bool = False) -> None:
         t = timed(lambda: subprocess.run(base + args, capture_output=True), repeats)
         rows.append([f"legopt {label}", f"{t['median'] * 1e3:.0f} ({t['min'] * 1e3:.0f}–{t['max'] * 1e3:.0f})"])
         out.setdefault("cold_start", []).append({"command": label, **t})
+    floor = timed(lambda: subprocess.run([sys.executable, "-c", "import numpy, casadi, yaml"], capture_output=True), repeats)
     imp = timed(lambda: subprocess.run([sys.executable, "-c", "import numpy"], capture_output=True), repeats)
     bare = timed(lambda: subprocess.run([sys.executable, "-c", "pass"], capture_output=True), repeats)
+    out["cold_start_floor"] = {"numpy_casadi_yaml": floor, "numpy": imp, "pass": bare}
+    rows.append(["python -c 'import numpy, casadi, yaml' (legopt's dependencies alone)",
+                 f"{floor['median'] * 1e3:.0f} ({floor['min'] * 1e3:.0f}–{floor['max'] * 1e3:.0f})"])
     rows.append(["python -c 'import numpy' (for scale)", f"{imp['median'] * 1e3:.0f} ({imp['min'] * 1e3:.0f}–{imp['max'] * 1e3:.0f})"])
     rows.append(["python -c pass (for scale)", f"{bare['median'] * 1e3:.0f} ({bare['min'] * 1e3:.0f}–{bare['max'] * 1e3:.0f})"])
-    table("Whole processes (wall ms, median (min–max))", ["command", "wall ms"], rows)
+    how = _install_kind()
+    out["cold_start_install"] = how
+    table(f"Whole processes (wall ms, median (min–max); legopt {how})", ["command", "wall ms"], rows)
+
+
+def _install_kind() -> str:
+    """How legopt is installed: an editable install compiles legopt's sources at every start when
+    bytecode is not written (PYTHONDONTWRITEBYTECODE), so its whole-process times overstate a user's."""
+    import json as _json
+    from importlib import metadata
+    try:
+        url = metadata.distribution("legopt").read_text("direct_url.json")
+    except metadata.PackageNotFoundError:
+        return "not installed (run from the source tree)"
+    editable = bool(url and _json.loads(url).get("dir_info", {}).get("editable"))
+    if not editable:
+        return "installed with pip install . (compiled bytecode)"
+    if os.environ.get("PYTHONDONTWRITEBYTECODE"):
+        return "an editable install with PYTHONDONTWRITEBYTECODE set: these times include compiling legopt's modules"
+    return "an editable install"
 
 
 def design_problems() -> list[str]:
