@@ -325,13 +325,14 @@ def solves(repeats: int, out: dict, quick: bool = False) -> None:
         t0 = time.perf_counter()
         tr = transcribe(problem)
         build = time.perf_counter() - t0
-        res = {"legopt (IPOPT)": (timed(lambda: solve(problem, transcription=tr), repeats), solve(problem, transcription=tr))}
+        res = {"legopt": (timed(lambda: solve(problem, transcription=tr), repeats), solve(problem, transcription=tr))}
         for m in (("SLSQP",) if quick else ("SLSQP", "L-BFGS-B")):
             res[f"scipy {m}"] = (timed(lambda: scipy_solve(problem, m), repeats), scipy_solve(problem, m))
-        ref = res["legopt (IPOPT)"][0]["median"]
+        ref = res["legopt"][0]["median"]
         for method, (t, r) in res.items():
             if method.startswith("legopt"):
-                sig, note = r.sigma_max, f"{r.status}, {r.best.iterations} it, build {build * 1e3:.0f} ms"
+                how = f"{r.best.iterations} IPOPT it" if r.best.solver == "IPOPT" else f"{r.best.iterations} Gauss–Newton steps"
+                sig, note = r.sigma_max, f"{r.status}, {how}, build {build * 1e3:.0f} ms"
                 viol = 0.0
             else:
                 sig, viol, nfev = r
@@ -468,19 +469,31 @@ for name in sys.argv[1].split(","):
         transcribe.cache_clear() if hasattr(transcribe, "cache_clear") else None
         t0 = time.perf_counter(); tr = transcribe(p); builds.append(time.perf_counter() - t0)
         t0 = time.perf_counter(); s = solve(p, transcription=tr); solves.append(time.perf_counter() - t0)
-    builds.sort(); solves.sort()
     solver = getattr(s.best, "solver", "IPOPT")
-    out[name] = {"build": builds[len(builds) // 2], "solve": solves[len(solves) // 2], "iterations": s.best.iterations,
+    out[name] = {"builds": builds, "solves": solves, "iterations": s.best.iterations,
                  "status": s.status, "ipopt": s.best.ipopt_status, "solver": solver, "sigma_max": s.sigma_max}
     if solver != "IPOPT":                      # the same problem on IPOPT alone, for comparison
         alone = []
         for _ in range(int(sys.argv[2])):
             t0 = time.perf_counter(); a = solve(p, transcription=tr, zero_first=False); alone.append(time.perf_counter() - t0)
-        alone.sort()
-        out[name + " (IPOPT alone)"] = {"build": out[name]["build"], "solve": alone[len(alone) // 2], "iterations": a.best.iterations,
+        out[name + " (IPOPT alone)"] = {"builds": builds, "solves": alone, "iterations": a.best.iterations,
                                         "status": a.status, "ipopt": a.best.ipopt_status, "solver": "IPOPT", "sigma_max": a.sigma_max}
 print(json.dumps(out))
 """
+ROUNDS = 3          # now and the baseline alternate, so that the machine's drift falls on both alike
+
+
+def _merged(runs: list[dict]) -> dict:
+    """Per problem: the samples of every round together, and their medians as "build" and "solve"."""
+    out = {}
+    for run in runs:
+        for name, r in run.items():
+            m = out.setdefault(name, dict(r, builds=[], solves=[]))
+            m["builds"] += r["builds"]
+            m["solves"] += r["solves"]
+    for m in out.values():
+        m["build"], m["solve"] = float(np.median(m["builds"])), float(np.median(m["solves"]))
+    return out
 
 
 def problem_times(repeats: int, out: dict, baseline: str | None, quick: bool = False) -> None:
@@ -489,20 +502,26 @@ def problem_times(repeats: int, out: dict, baseline: str | None, quick: bool = F
     it); with ``baseline`` (a git revision) the same measured by
     that revision's code in a worktree, in the same run."""
     names = ["knee-extension", "ideal-leg"] if quick else design_problems()
-    here = json.loads(subprocess.run([sys.executable, "-c", PROBLEM_TIMES, ",".join(names), str(repeats)],
-                                     capture_output=True, text=True, check=True).stdout)
-    then = {}
+    rounds = 1 if quick else ROUNDS
+
+    def measure(**kw) -> dict:
+        r = subprocess.run([sys.executable, "-c", PROBLEM_TIMES, ",".join(names), str(repeats)], capture_output=True, text=True, **kw)
+        return json.loads(r.stdout) if r.returncode == 0 else {}
+    nows, thens = [], []
     if baseline:
         import tempfile
         tree = Path(tempfile.mkdtemp(prefix="legopt-baseline-"))
-        subprocess.run(["git", "worktree", "add", "--detach", str(tree), baseline], check=True, capture_output=True)
+        repo = Path(__file__).resolve().parent.parent          # the revision is this checkout's, wherever the run is
+        subprocess.run(["git", "worktree", "add", "--detach", str(tree), baseline], check=True, capture_output=True, cwd=repo)
         try:
-            env = dict(os.environ, PYTHONPATH=str(tree))
-            r = subprocess.run([sys.executable, "-c", PROBLEM_TIMES, ",".join(names), str(repeats)], capture_output=True,
-                               text=True, env=env, cwd=tree)
-            then = json.loads(r.stdout) if r.returncode == 0 else {}
+            for _ in range(rounds):
+                nows.append(measure())
+                thens.append(measure(env=dict(os.environ, PYTHONPATH=str(tree)), cwd=tree))
         finally:
-            subprocess.run(["git", "worktree", "remove", "--force", str(tree)], capture_output=True)
+            subprocess.run(["git", "worktree", "remove", "--force", str(tree)], capture_output=True, cwd=repo)
+    else:
+        nows = [measure() for _ in range(rounds)]
+    here, then = _merged(nows), _merged([t for t in thens if t])
     rows = []
     for n in here:
         h = here[n]
@@ -517,7 +536,8 @@ def problem_times(repeats: int, out: dict, baseline: str | None, quick: bool = F
     header = ["problem", "build ms", "solve ms", "iterations", "solver status", "σ_max"]
     if baseline:
         header += [f"build ms @{baseline}", f"solve ms @{baseline}", f"iterations @{baseline}", "solve now / then"]
-    table("Every bundled problem: NLP build and one-start solve (median of runs; solve includes verification and certificate)",
+    table(f"Every bundled problem: NLP build and one-start solve (median of {rounds} × {repeats} runs, this revision and the baseline "
+          "alternating; solve includes verification and certificate)",
           header, rows)
 
 
