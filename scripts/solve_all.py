@@ -50,9 +50,10 @@ def main() -> int:
               f"({wall:.1f} s, report in {Path(args.out) / name}/report.html)", flush=True)
     head = ("problem", "status", "baseline σ_max", "optimum σ_max", "solver status", "iter", "starts", "wall s")
     print()
-    print(f"{head[0]:<16} {head[1]:<8} {head[2]:>14} {head[3]:>14} {head[4]:<20} {head[5]:>5} {head[6]:>6} {head[7]:>7}")
+    w = max(len(head[0]), *(len(r[0]) for r in rows))
+    print(f"{head[0]:<{w}} {head[1]:<8} {head[2]:>14} {head[3]:>14} {head[4]:<20} {head[5]:>5} {head[6]:>6} {head[7]:>7}")
     for r in rows:
-        print(f"{r[0]:<16} {r[1]:<8} {r[2]:>14.6e} {r[3]:>14.6e} {r[4]:<20} {r[5]:>5} {r[6]:>6} {r[7]:>7.2f}")
+        print(f"{r[0]:<{w}} {r[1]:<8} {r[2]:>14.6e} {r[3]:>14.6e} {r[4]:<20} {r[5]:>5} {r[6]:>6} {r[7]:>7.2f}")
     return 0 if all(r[1] == "solved" for r in rows) else 1
 
 
