@@ -15,6 +15,7 @@ from legopt.core.leg import LegError, rig_subspace
 from legopt.problem.expr import Constraint, Expression, ExpressionError, parse_constraint, parse_expression
 from legopt.problem.problem import box_points, builtin_names, MAX_MAGNITUDE, NO_VALUE, FreeParam, PartSpec, Problem, ProblemError, check_physical
 from legopt.legs.templates import TEMPLATES, Template
+from legopt.problem.yamlread import top_level
 
 TOP_KEYS = ("description", "leg", "parameters", "derived", "constraints", "scenarios", "objective")
 FREE_KEYS = ("min", "max", "init", "unit")
@@ -350,11 +351,7 @@ def _order(exprs: Mapping[str, Expression], known: set[str], source: str, sectio
 
 def parse(data: object, *, name: str, source: str, text: str = "") -> Problem:
     """Validate already-loaded YAML data into a Problem."""
-    if not isinstance(data, Mapping):
-        raise ProblemError(source, "(top level)", type(data).__name__, "must be a mapping of keys")
-    for k in data:
-        if k not in TOP_KEYS:
-            raise ProblemError(source, str(k), data[k], f"unknown key; known: {', '.join(TOP_KEYS)}")
+    data = top_level(data, source, TOP_KEYS)
     description = data.get("description", "")
     if not isinstance(description, str):
         raise ProblemError(source, "description", description, "must be text")

@@ -9,6 +9,7 @@ UTF-8 with no lone surrogates.  Every limit is stated in the README.
 from __future__ import annotations
 
 import re
+from collections.abc import Mapping
 
 import yaml
 from yaml.composer import Composer
@@ -154,4 +155,15 @@ def read_yaml(text: str, source: str) -> object:
         if loader is not None:
             loader.dispose()
     _check_text(data, source)
+    return data
+
+
+def top_level(data: object, source: str, known: tuple[str, ...], of: str = "") -> Mapping:
+    """A YAML document's top level: a mapping whose keys are all in ``known`` (``of`` names what
+    kind of document, for the message), else a ``ProblemError`` naming the file and the key."""
+    if not isinstance(data, Mapping):
+        raise ProblemError(source, "(top level)", type(data).__name__, "must be a mapping of keys")
+    for k in data:
+        if k not in known:
+            raise ProblemError(source, str(k), data[k], f"unknown key{of}; known: {', '.join(known)}")
     return data

@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from legopt.problem.problem import NO_VALUE, ProblemError
-from legopt.problem.yamlread import read_yaml
+from legopt.problem.yamlread import read_yaml, top_level
 
 STUDY_KEYS = ("description", "base", "task", "starts", "variables", "grid", "list", "sample")
 SOLVER_VARIABLES = ("seed", "starts")
@@ -223,11 +223,7 @@ def load_study(ref: str | Path) -> Study:
                         f"{', '.join(bundled_studies()) or 'none'}")
     name, source = path.stem[:100], str(path) if path.is_file() and ref.endswith((".yaml", ".yml")) else path.name
     data = read_yaml(read_file(path, source), source)
-    if not isinstance(data, Mapping):
-        raise _fail(source, "(top level)", type(data).__name__, "must be a mapping of keys")
-    for k in data:
-        if k not in STUDY_KEYS:
-            raise _fail(source, str(k), data[k], f"unknown key of a study; known: {', '.join(STUDY_KEYS)}")
+    data = top_level(data, source, STUDY_KEYS, " of a study")
     kind = data.get("task", "solve")
     if kind not in TASKS:
         raise _fail(source, "task", kind, f"must be one of {', '.join(TASKS)}")
