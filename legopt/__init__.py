@@ -136,12 +136,15 @@ def batch_R(problem: Problem, X: np.ndarray, *, scenario: int = 0, threads: int 
 
 def solve(problem: Problem, *, starts: int = 1, seed: int = 0, ipopt: Mapping | None = None,
           cancelled: Callable[[], bool] | None = None, progress: Callable[[int, int, bool], None] | None = None,
-          workers: int = 1, start_method: str = "seeded") -> Solution:
+          workers: int = 1, start_method: str = "seeded", zero_first: bool = True) -> Solution:
     """Minimise the worst-case σ_max by IPOPT from ``starts`` starting points (the problem's own
     first; the others the best separated points of a low-discrepancy sample screened in one batch,
     or ``start_method="uniform"`` for seeded uniform draws), on ``workers`` forked processes (the
     same result as one), each result re-verified on the independent joint-space route with a numpy SVD and
-    certified first-order stationary.  ``Solution.status`` is 'solved', 'failed' or 'infeasible',
+    certified first-order stationary.  Where a zero of R is generic (at least as many free
+    parameters as equations R_k = 0), each start first tries Gauss–Newton on R = 0 and keeps a
+    verified feasible zero, a global minimum, without IPOPT; ``zero_first=False`` runs IPOPT alone.
+    ``Solution.status`` is 'solved', 'failed' or 'infeasible',
     said plainly, with ``status_basis`` saying why.  ``cancelled()`` is asked before each IPOPT run
     (a stop raises ``KeyboardInterrupt``); ``progress(done, total, accepted)`` after each start.
     A problem whose scenarios are landing ranges is solved by the exchange method
@@ -152,10 +155,10 @@ def solve(problem: Problem, *, starts: int = 1, seed: int = 0, ipopt: Mapping | 
         if start_method != "seeded":
             raise ValueError("solve: a problem with landing ranges takes the seeded starts only")
         return solve_ranges(problem, starts=starts, seed=seed, ipopt=dict(ipopt) if ipopt else None,
-                            cancelled=cancelled, progress=progress, workers=workers)
+                            cancelled=cancelled, progress=progress, workers=workers, zero_first=zero_first)
     from legopt.solving.solution import solve as _solve
     return _solve(problem, starts=starts, seed=seed, ipopt=dict(ipopt) if ipopt else None, cancelled=cancelled,
-                  progress=progress, workers=workers, start_method=start_method)
+                  progress=progress, workers=workers, start_method=start_method, zero_first=zero_first)
 
 
 def export(solution: Solution, out: str | Path, *, force: bool = False, simulation: Sequence | None = None) -> list[Path]:

@@ -105,3 +105,9 @@ def test_forked_starts_take_the_zero_route_too(monkeypatch):
     serial = solve(load("ideal-leg"), starts=4, workers=1)
     assert [s.iterations for s in sol.starts] == [s.iterations for s in serial.starts]
     assert sol.values == serial.values
+
+
+def test_the_public_solve_takes_zero_first():
+    import legopt
+    assert legopt.solve(load("ideal-leg")).best.solver == "Gauss-Newton"
+    assert legopt.solve(load("ideal-leg"), zero_first=False).best.solver == "IPOPT"

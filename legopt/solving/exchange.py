@@ -150,7 +150,7 @@ def _start_at(problem: Problem, values: dict[str, float]) -> Problem:
 def solve_ranges(problem: Problem, *, starts: int = 1, seed: int = 0, ipopt: dict | None = None,
                  cancelled: Callable[[], bool] | None = None, progress: Callable | None = None,
                  on_round: Callable[[Round], None] | None = None, initial: list[dict] | None = None,
-                 workers: int = 1) -> RangeSolution:
+                 workers: int = 1, zero_first: bool = True) -> RangeSolution:
     """The exchange method (see the module's docstring), from the finite set ``initial`` (default
     the box's corners and centre, the problem's own scenarios)."""
     landings = [dict(s) for s in (initial if initial is not None else problem.scenarios)]
@@ -159,10 +159,10 @@ def solve_ranges(problem: Problem, *, starts: int = 1, seed: int = 0, ipopt: dic
     for k in range(MAX_ROUNDS):
         finite = current.with_scenarios(landings, source="range")
         sol = solve(finite, starts=starts if k == 0 else 1, seed=seed, ipopt=ipopt, cancelled=cancelled, progress=progress,
-                    workers=workers)
+                    workers=workers, zero_first=zero_first)
         if sol.status != "solved" and k > 0:             # a warm start that failed: the full multi-start
             sol = solve(finite, starts=max(starts, 2), seed=seed, ipopt=ipopt, cancelled=cancelled, progress=progress,
-                        workers=workers)
+                        workers=workers, zero_first=zero_first)
         bound = sol.sigma_max
         worst, at = worst_over_box(problem, sol.values)
         r = Round(len(landings), bound, worst, at, sol.best.iterations)
