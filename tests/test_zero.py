@@ -111,3 +111,21 @@ def test_the_public_solve_takes_zero_first():
     import legopt
     assert legopt.solve(load("ideal-leg")).best.solver == "Gauss-Newton"
     assert legopt.solve(load("ideal-leg"), zero_first=False).best.solver == "IPOPT"
+
+
+def test_a_non_finite_r_ends_the_search_without_an_error(monkeypatch):
+    """R or its Jacobian not finite (at the start, or along a step) is no zero and no crash: LAPACK
+    would refuse the matrices; the start goes to IPOPT."""
+    tr = transcribe(load("ideal-leg"))
+    real = tr.dR.__call__
+    z0 = tr.z_of(tr.problem.values)
+    monkeypatch.setattr(type(tr.dR), "__call__", lambda self, z, k: tuple(np.full_like(a, np.nan) for a in real(z, k)))
+    assert zero.zero_start(tr, z0) is None
+    calls = []
+
+    def nan_after_start(self, z, k):                # finite at the start, NaN at every trial point
+        calls.append(1)
+        out = real(z, k)
+        return out if len(calls) == 1 else tuple(np.full_like(a, np.nan) for a in out)
+    monkeypatch.setattr(type(tr.dR), "__call__", nan_after_start)
+    assert zero.zero_start(tr, z0) is None and len(calls) > 1

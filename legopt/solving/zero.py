@@ -36,10 +36,13 @@ def zero_possible(tr: Transcription) -> bool:
 
 
 def _residual(tr: Transcription, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-    """The stacked vec R_k, their Jacobian in z, and the worst σ_max, at z."""
+    """The stacked vec R_k, their Jacobian in z, and the worst σ_max, at z (σ_max = inf where R or
+    its Jacobian is not finite there: LAPACK would refuse them)."""
     parts = [tr.dR(z, k) for k in range(len(tr.problem.scenarios))]
     r = np.concatenate([R.ravel(order="F") for R, _ in parts])
     J = np.vstack([dR for _, dR in parts])
+    if not (np.isfinite(r).all() and np.isfinite(J).all()):
+        return r, J, np.inf
     sigma = max(float(np.linalg.svd(R, compute_uv=False)[0]) for R, _ in parts)
     return r, J, sigma
 
@@ -63,6 +66,8 @@ def zero_start(tr: Transcription, z0: np.ndarray, index: int = 0) -> Start | Non
     t0 = time.perf_counter()
     z = np.clip(np.asarray(z0, float), 0.0, 1.0)
     r, J, sigma = _residual(tr, z)
+    if not np.isfinite(sigma):
+        return None                                 # R is not finite at the start: IPOPT's to judge
     history = [sigma ** 2]
     steps = slow = 0
     while sigma > TARGET_SIGMA and steps < MAX_STEPS:
@@ -71,7 +76,7 @@ def zero_start(tr: Transcription, z0: np.ndarray, index: int = 0) -> Start | Non
         while alpha >= MIN_ALPHA:
             zn = np.clip(z + alpha * dz, 0.0, 1.0)
             rn, Jn, sn = _residual(tr, zn)
-            if np.linalg.norm(rn) < norm:
+            if np.isfinite(sn) and np.linalg.norm(rn) < norm:
                 break
             alpha /= 2
         else:
