@@ -95,3 +95,26 @@ def test_screen_rows_agree_between_the_kernel_and_casadi():
     a, b = rows_of(f, Z, method="kernel"), rows_of(f, Z, method="casadi")
     assert a.shape == b.shape == (37, f.size1_out(0))
     np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * max(1.0, np.abs(b).max()))
+
+
+def test_points_where_r_is_not_finite_are_screened_out_not_fatal(monkeypatch):
+    """numpy's SVD refuses a whole stack for one NaN in it: the screen gives such points σ = inf and
+    ranks them last, and the other points keep their σ."""
+    from legopt.solving import seeding
+    problem = legopt.load("robust-landing")
+    Z = sample(len(problem.free), 64, seed=1)
+    clean, _ = screen(problem, Z)
+    real = seeding.rows_of
+
+    def with_nan(f, X, **kw):
+        Y = real(f, X, **kw)
+        Y[::4, 0] = np.nan
+        return Y
+    monkeypatch.setattr(seeding, "rows_of", with_nan)
+    worst, viol = screen(problem, Z)
+    assert np.isinf(worst[::4]).all() and np.isfinite(worst[1::4]).all()
+    mask = np.ones(64, bool)
+    mask[::4] = False
+    assert np.allclose(worst[mask], clean[mask], rtol=0, atol=0)
+    picks = seeded_points(problem, 3, 1, size=64)
+    assert all(not any(np.array_equal(p, Z[i]) for i in range(0, 64, 4)) for p in picks)

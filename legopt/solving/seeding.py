@@ -67,14 +67,16 @@ def screen(problem: Problem, Z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     Y = rows_of(f, Z, threads=1)          # one thread: a study's workers call this side by side
     N = Z.shape[0]
     R = Y[:, : K * m * m].reshape(N, K, m, m).transpose(0, 1, 3, 2)      # vec is column-major
-    worst = shock.singular_values(R.reshape(N * K, m, m))[:, 0].reshape(N, K).max(axis=1)
+    ok = np.isfinite(R).all(axis=(1, 2, 3))          # numpy's SVD refuses a stack with one NaN in it
+    worst = np.full(N, np.inf)
+    if ok.any():
+        worst[ok] = shock.singular_values(R[ok].reshape(-1, m, m))[:, 0].reshape(-1, K).max(axis=1)
     g = Y[:, K * m * m:]
     scale = np.maximum(1.0, np.abs(np.where(np.isfinite(lo), lo, np.where(np.isfinite(hi), hi, 0.0))))
     viol = np.maximum(np.nan_to_num(lo - g, nan=np.inf, posinf=np.inf, neginf=0.0),
                       np.nan_to_num(g - hi, nan=np.inf, posinf=np.inf, neginf=0.0)) / scale
     viol = viol.max(axis=1) if g.shape[1] else np.zeros(N)
     viol = np.where(viol > FEASIBLE_TOL, viol, 0.0)
-    worst = np.where(np.isfinite(worst), worst, np.inf)
     return worst, viol
 
 
