@@ -166,3 +166,27 @@ def test_loading_a_kernel_leaves_the_process_floating_point_state_alone(tmp_path
     smallest_normal = np.array([2.2250738585072014e-308])
     assert (smallest_normal / 2)[0] > 0                    # subnormals survive in numpy
     assert kernel.compile_function(ca.Function("t2", [x], [x * 0.5]))(np.array([[smallest_normal[0]]]))[0, 0] > 0
+
+
+def test_a_call_without_threads_takes_the_process_default(monkeypatch):
+    """``DEFAULT_THREADS`` (a study's workers set 1) decides a call that does not say; a call that
+    says wins; None is every core (only with enough rows per thread)."""
+    from legopt.solving import kernel as K
+    seen = []
+    k = K.Kernel(fn=lambda X, Y, N: seen.append(1), fn_threads=lambda X, Y, N, T: seen.append(T),
+                 n_in=1, shape=(1,), flops=1, path=None)
+    X = np.zeros((4 * K.MIN_ROWS_PER_THREAD, 1))
+    monkeypatch.setattr(K.os, "cpu_count", lambda: 4)
+    k(X)
+    monkeypatch.setattr(K, "DEFAULT_THREADS", 1)
+    k(X)
+    k(X, threads=2)
+    assert seen == [4, 1, 2]
+
+
+def test_study_workers_run_batches_on_one_thread(monkeypatch):
+    from legopt.solving import kernel as K
+    from legopt.study import run
+    monkeypatch.setattr(K, "DEFAULT_THREADS", None)
+    monkeypatch.setattr(run, "run_task", lambda task: {"ran": task})
+    assert run.run_on_worker("t") == {"ran": "t"} and K.DEFAULT_THREADS == 1

@@ -21,6 +21,7 @@ import time
 
 import numpy as np
 
+from legopt.core import shock
 from legopt.solving.certificate import ZERO_SIGMA
 from legopt.solving.nlp import Start, Transcription
 
@@ -43,7 +44,7 @@ def _residual(tr: Transcription, z: np.ndarray) -> tuple[np.ndarray, np.ndarray,
     J = np.vstack([dR for _, dR in parts])
     if not (np.isfinite(r).all() and np.isfinite(J).all()):
         return r, J, np.inf
-    sigma = max(float(np.linalg.svd(R, compute_uv=False)[0]) for R, _ in parts)
+    sigma = max(shock.sigma_max(R) for R, _ in parts)
     return r, J, sigma
 
 

@@ -74,6 +74,15 @@ def run_task(task: Task) -> dict:
     return {"row": row, "params": params}
 
 
+def run_on_worker(task: Task) -> dict:
+    """``run_task`` in a worker that shares the machine with others (a local pool's process, a Dask
+    worker): batch kernels there run on one thread (``kernel.DEFAULT_THREADS``), since threads that
+    spin on cores the other workers hold slow every batch down by 10× or more."""
+    from legopt.solving import kernel
+    kernel.DEFAULT_THREADS = 1
+    return run_task(task)
+
+
 def run_local(tasks: Iterable[Task], workers: int) -> Iterator[dict]:
     """Results as tasks finish, on ``workers`` local processes (spawned: CasADi and forked threads
     do not mix); one worker runs them in this process."""
@@ -85,7 +94,7 @@ def run_local(tasks: Iterable[Task], workers: int) -> Iterator[dict]:
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor, as_completed
     with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
-        futures = [pool.submit(run_task, t) for t in tasks]
+        futures = [pool.submit(run_on_worker, t) for t in tasks]
         try:
             for f in as_completed(futures):
                 yield f.result()
@@ -106,7 +115,7 @@ def run_dask(tasks: Iterable[Task], address: str, *, connect_timeout: float = 30
     except (OSError, TimeoutError) as err:
         raise ProblemError("--scheduler", "scheduler", address, f"no Dask scheduler answered ({type(err).__name__})") from None
     try:
-        futures = client.map(run_task, list(tasks), pure=False)
+        futures = client.map(run_on_worker, list(tasks), pure=False)
         for f in as_completed(futures):
             yield f.result()
     finally:
