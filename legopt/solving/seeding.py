@@ -61,8 +61,8 @@ def screening_function(problem: Problem) -> tuple[ca.Function, int, int, np.ndar
 
 
 def screen(problem: Problem, Z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """For each row of Z (unit-box points): the worst σ_max over the scenarios and the largest
-    constraint violation (0 where every constraint holds)."""
+    """For each row of Z (unit-box points): the worst σ_max over the scenarios (inf where R is not
+    finite) and the largest constraint violation (0 where every constraint holds)."""
     f, m, K, lo, hi = screening_function(problem)
     Y = rows_of(f, Z, threads=1)          # one thread: a study's workers call this side by side
     N = Z.shape[0]
