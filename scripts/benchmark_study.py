@@ -10,6 +10,7 @@ the local pool and a Dask cluster on 1 and 2 workers, and a long study's memory.
 - `legopt study --workers 1` with an empty kernel cache (cold) and again with it full (warm);
 - the local pool (`--workers 2`) and a Dask cluster started here from the command line
   (`dask scheduler`, then one `dask worker`, then a second): throughput with 1 and 2 workers;
+- each route run ``--rounds`` times (interleaved where the route allows), medians printed;
 - per-task overhead of each route against the task itself: the study's own seconds (its `--json`:
   from the first task handed out to the last result committed, imports and start-up excluded) ×
   workers / tasks − the mean task time the workers measured;
@@ -180,25 +181,37 @@ def loadavg() -> str:
         return " ".join(f.read().split()[:4])
 
 
+def median(xs: list[float]) -> float:
+    import statistics
+    return statistics.median(xs)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--tasks", type=int, default=200)
     ap.add_argument("--shell-tasks", type=int, default=20)
+    ap.add_argument("--rounds", type=int, default=3, help="runs of each study route, interleaved; medians printed")
     ap.add_argument("--long", type=int, default=10_000, help="tasks of the long run (0: none)")
     ap.add_argument("--long-task", choices=("solve", "evaluate"), default="solve")
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args()
     if args.quick:
-        args.tasks, args.shell_tasks, args.long = 6, 2, 120
-    n = args.tasks
+        args.tasks, args.shell_tasks, args.long, args.rounds = 6, 2, 120, 1
+    n, rounds = args.tasks, max(1, args.rounds)
     work = Path(tempfile.mkdtemp(prefix="legopt-study-bench-"))
-    env = dict(os.environ, LEGOPT_CACHE_DIR=str(work / "kernel-cache"))      # empty: the cold run fills it
+    env = dict(os.environ, LEGOPT_CACHE_DIR=str(work / "kernel-cache"))      # the warm runs' cache
     env.pop("PYTHONDONTWRITEBYTECODE", None)
     grid = grid_study(work, n)
-    say(f"study throughput on {n} tasks of knee-extension-grid (each a 2-start solve), {os.cpu_count()} cores; in {work}")
+    say(f"study throughput on {n} tasks of knee-extension-grid (each a 2-start solve), {os.cpu_count()} cores, "
+        f"{rounds} round{'s' if rounds > 1 else ''} of each route; in {work}")
     say(f"load average (1, 5, 15 min; running/threads) at the start: {loadavg()}")
-    runs: dict[str, tuple[dict, int]] = {}
-    say(f"[1/7] serial shell loop of `legopt solve` on {args.shell_tasks} tasks …")
+    runs: dict[str, tuple[list[dict], int]] = {}
+
+    def measure(name: str, workers: int, out: str, run_env: dict, *extra: str) -> None:
+        got = run_study(grid, out, work, run_env, *extra)
+        runs.setdefault(name, ([], workers))[0].append(got)
+
+    say(f"[1/6] serial shell loop of `legopt solve` on {args.shell_tasks} tasks …")
     full = load_study("knee-extension-grid")
     shell = full.tasks[:: max(1, len(full.tasks) // args.shell_tasks)][:args.shell_tasks]
     t0 = time.perf_counter()
@@ -207,38 +220,47 @@ def main() -> None:
         f.write_text(yaml.safe_dump(dict(t.document)))
         timed([sys.executable, "-m", "legopt", "solve", str(f), "--starts", str(t.starts), "--seed", str(t.seed), "--json"], work)
     shell_rate = len(shell) / (time.perf_counter() - t0)
-    say("[2/7] legopt study --workers 1, empty kernel cache (cold) …")
-    runs["local, 1 worker, cold cache"] = (run_study(grid, "cold", work, env, "--workers", "1"), 1)
-    say("[3/7] legopt study --workers 1, kernel cache full (warm) …")
-    runs["local, 1 worker, warm cache"] = (run_study(grid, "warm", work, env, "--workers", "1"), 1)
-    say("[4/7] legopt study --workers 2 (local pool) …")
-    runs["local pool, 2 workers"] = (run_study(grid, "pool2", work, env, "--workers", "2"), 2)
+    for k in range(rounds):
+        say(f"[2/6] round {k + 1}: legopt study --workers 1, empty kernel cache (cold) …")
+        measure("local, 1 worker, cold cache", 1, f"cold{k}", dict(env, LEGOPT_CACHE_DIR=str(work / f"cold-cache-{k}")), "--workers", "1")
+        say(f"[3/6] round {k + 1}: legopt study --workers 1, kernel cache full (warm), then --workers 2 (local pool) …")
+        measure("local, 1 worker, warm cache", 1, f"warm{k}", env, "--workers", "1")
+        measure("local pool, 2 workers", 2, f"pool{k}", env, "--workers", "2")
     sched = work / "scheduler.json"
     procs = [start([sys.executable, "-m", "dask", "scheduler", "--scheduler-file", str(sched), "--host", "127.0.0.1",
                     "--port", "0", "--no-dashboard"], env)]
     try:
         address = scheduler_address(sched, procs[0])
         from distributed import Client
-        for k in (1, 2):
-            say(f"[{4 + k}/7] legopt study --scheduler: Dask, {k} worker{'s' if k > 1 else ''} …")
+        for w in (1, 2):
+            say(f"[{3 + w}/6] legopt study --scheduler: Dask, {w} worker{'s' if w > 1 else ''}, {rounds} round{'s' if rounds > 1 else ''} …")
             procs.append(start([sys.executable, "-m", "dask", "worker", address, "--nthreads", "1", "--no-dashboard"], env))
             with Client(address, timeout=60) as c:
-                c.wait_for_workers(k, timeout=120)
-            runs[f"Dask, {k} worker{'s' if k > 1 else ''}"] = (run_study(grid, f"dask{k}", work, env, "--scheduler", address), k)
+                c.wait_for_workers(w, timeout=120)
+            for k in range(rounds):
+                measure(f"Dask, {w} worker{'s' if w > 1 else ''}", w, f"dask{w}-{k}", env, "--scheduler", address)
     finally:
         stop(procs)
     say(f"load average after the throughput runs: {loadavg()}")
     say("\n| route | study s | tasks/s | mean task ms | overhead ms/task | whole process s |")
     say("|---|---|---|---|---|---|")
     say(f"| serial shell loop (`legopt solve` per task, {len(shell)} tasks) | | {shell_rate:.2f} | | | |")
-    for name, (r, w) in runs.items():
-        over = r["seconds"] * w / r["computed"] - r["task_s"]
-        say(f"| {name} | {r['seconds']:.2f} | {r['computed'] / r['seconds']:.2f} | {1e3 * r['task_s']:.1f} | {1e3 * over:.1f} | {r['wall']:.2f} |")
-    rate = {name: r["computed"] / r["seconds"] for name, (r, _) in runs.items()}
-    cold, warm = runs["local, 1 worker, cold cache"][0], runs["local, 1 worker, warm cache"][0]
-    say(f"\ncold against warm cache (one worker): {cold['seconds'] / warm['seconds']:.2f}× the time")
+    med: dict[str, dict[str, float]] = {}
+    for name, (rs, w) in runs.items():
+        m = {"seconds": median([r["seconds"] for r in rs]), "task_s": median([r["task_s"] for r in rs]),
+             "wall": median([r["wall"] for r in rs]), "computed": rs[0]["computed"],
+             "over": median([r["seconds"] * w / r["computed"] - r["task_s"] for r in rs])}
+        med[name] = m
+        say(f"| {name} | {m['seconds']:.2f} | {m['computed'] / m['seconds']:.2f} | {1e3 * m['task_s']:.1f} | {1e3 * m['over']:.1f} | {m['wall']:.2f} |")
+    say(f"\n(medians of {rounds} run{'s' if rounds > 1 else ''}; study s: from the first task handed out to the last "
+        "result committed, the workers started and warm before it; whole process: the command from start to exit)")
+    rate = {name: m["computed"] / m["seconds"] for name, m in med.items()}
+    cold, warm = med["local, 1 worker, cold cache"], med["local, 1 worker, warm cache"]
+    say(f"cold against warm cache (one worker): {cold['seconds'] / warm['seconds']:.2f}× the time")
     say(f"2 workers against 1: local pool {rate['local pool, 2 workers'] / rate['local, 1 worker, warm cache']:.2f}×, "
-        f"Dask {rate['Dask, 2 workers'] / rate['Dask, 1 worker']:.2f}×")
+        f"Dask {rate['Dask, 2 workers'] / rate['Dask, 1 worker']:.2f}× "
+        f"(whole processes, start-up and summary included: local pool "
+        f"{warm['wall'] / med['local pool, 2 workers']['wall']:.2f}×, Dask {med['Dask, 1 worker']['wall'] / med['Dask, 2 workers']['wall']:.2f}×)")
     say(f"study against the shell loop (1 worker, warm): {rate['local, 1 worker, warm cache'] / shell_rate:.1f}×")
     if args.long:
         say(f"\n[long] {args.long} sampled {args.long_task} tasks of solo12-redesign (3 free parameters) on the local pool, 2 workers …")

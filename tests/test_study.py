@@ -180,6 +180,36 @@ def test_dask_study_matches_the_local_one(cluster, local_run, tmp_path):
         assert abs(float(row["sigma_max"]) - float(local[k]["sigma_max"])) <= 1e-9
     workers = {row["worker"] for row in table.values()}
     assert len(workers) == 2                                      # both workers took tasks
+    from distributed import Client
+    with Client(address, timeout=60) as c:                        # the premise of run.heap_kept
+        trims = sorted(str(v) for v in c.run(lambda: os.environ.get("MALLOC_TRIM_THRESHOLD_")).values())
+    assert trims == ["65536", "None"]                             # the nanny's worker, the other
+
+
+@pytest.mark.slow
+@pytest.mark.subprocess
+@pytest.mark.dask
+def test_a_study_beside_a_dask_client_of_the_programs_own(cluster, monkeypatch):
+    """A program that holds a Dask client of its own (a notebook's) runs a study on the cluster: the
+    study waits for its results on its own client's event loop (``as_completed`` took the default
+    client's, and each batch then waited for a timeout: 30 s for 200 tasks against 5 s)."""
+    import distributed
+
+    from legopt.study import run
+    address, _ = cluster
+    loops, real = [], distributed.as_completed
+
+    def spy(futures, *args, **kwargs):
+        futures = list(futures)
+        loops.append((kwargs.get("loop"), futures[0].client.loop))
+        return real(futures, *args, **kwargs)
+    monkeypatch.setattr(distributed, "as_completed", spy)
+    tasks = load_study("knee-extension-grid").tasks[:4]
+    with distributed.Client(address, timeout=60) as mine, run.Cluster(address, tasks[0]) as study:
+        assert distributed.default_client() is mine and study.client is not mine
+        got = [r for batch in study.run(tasks) for r in batch]
+    assert sorted(r["row"]["task"] for r in got) == sorted(t.id for t in tasks)
+    assert loops and all(used is its_own for used, its_own in loops), loops
 
 
 @pytest.mark.slow
@@ -247,22 +277,63 @@ def test_batches_are_sized_from_measured_durations():
 @pytest.mark.slow
 @pytest.mark.subprocess
 def test_the_local_pool_starts_once_and_its_workers_keep_what_they_built():
-    """24 tasks of knee-extension-grid (numbers only differ) on two spawned workers: two processes
-    ran them all (the pool started once), each built one NLP and compiled no kernel twice (its
-    caches kept across batches), batches grew past one task, and every task came back once."""
+    """24 tasks of knee-extension-grid (numbers only differ) on two spawned workers: both were up
+    and had built the study's NLP before the first task was handed out (``Local``'s entry), two
+    processes ran them all (the pool started once), none built another NLP or compiled a kernel
+    twice (its caches kept across batches), batches grew past one task, and every task came back
+    once."""
     from legopt.study import run
     tasks = load_study("knee-extension-grid").tasks[:24]
     plan = run.Batches(tasks, workers=2, target=2.0)          # a busy machine's solves take ~0.1-0.5 s
-    results = [r for batch in run.run_local(tasks, 2, batches=plan) for r in batch]
+    with run.Local(2, tasks[0]) as local:
+        warmed = {w["worker"]: w["builds"] for w in local.warmed}
+        assert len(warmed) == 2 and all(b.get("nlp") == 1 for b in warmed.values()), local.warmed
+        results = [r for batch in local.run(tasks, plan) for r in batch]
     assert sorted(r["row"]["task"] for r in results) == sorted(t.id for t in tasks)
     assert all(r["row"]["status"] == "solved" for r in results)
     workers = {r["row"]["worker"] for r in results}
-    assert len(workers) == 2
+    assert workers == set(warmed)
     for w in workers:
         last = [r["builds"] for r in results if r["row"]["worker"] == w][-1]
         assert last.get("nlp") == 1, last
         assert last.get("compile", 0) <= 1, last
     assert max(plan.sizes) > 1 and sum(plan.sizes) == 24
+
+
+def test_a_batch_keeps_its_heap_where_the_worker_fixes_the_trim_threshold(monkeypatch):
+    """Dask's nanny fixes ``MALLOC_TRIM_THRESHOLD_``, which turns glibc's threshold adjustment off:
+    a batch runs with the thresholds glibc would reach, and the worker's own are put back after it,
+    with its free memory trimmed; without the variable nothing is touched."""
+    from legopt.study import run
+    calls = []
+
+    class Libc:
+        def mallopt(self, param, value):
+            calls.append(("mallopt", param, value))
+            return 1
+
+        def malloc_trim(self, pad):
+            calls.append(("malloc_trim", pad))
+            return 1
+    monkeypatch.setattr(run, "_glibc", Libc)
+    monkeypatch.delenv("MALLOC_TRIM_THRESHOLD_", raising=False)
+    with run.heap_kept():
+        pass
+    assert calls == []
+    monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", "65536")
+    with run.heap_kept():
+        assert calls == [("mallopt", -3, 32 << 20), ("mallopt", -1, 64 << 20)]
+    assert calls[2:] == [("mallopt", -3, 128 * 1024), ("mallopt", -1, 65536), ("malloc_trim", 0)]
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's mallopt")
+def test_a_batch_under_a_fixed_trim_threshold_runs_on_the_real_allocator(monkeypatch):
+    from legopt.study import run
+    assert run._glibc() is not None
+    monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", "65536")
+    task = load_study("knee-extension-grid").tasks[0]
+    [r] = run.run_batch([task])
+    assert r["row"]["status"] == "solved"
 
 
 def test_a_batch_is_committed_at_once_each_task_once(tmp_path):

@@ -21,7 +21,8 @@ class Outcome:
     folder: Path
     skipped: int              # finished before this run
     computed: int             # finished in this run
-    seconds: float            # from the first task handed out to the last result committed (not the summary)
+    seconds: float            # from the first task handed out to the last result committed (not the workers'
+                              # start-up, not the summary)
     results: Results
 
     @property
@@ -44,14 +45,15 @@ def run_study(study: Study, out: Path, *, workers: int | None = None, scheduler:
         skipped = len(study.tasks) - len(todo)
         if progress is not None:
             progress(None, skipped, len(study.tasks))
-        t0 = time.perf_counter()
         done = 0
-        for batch in engine(workers, address)(todo):
-            if cancelled is not None and cancelled():
-                raise KeyboardInterrupt
-            commit(results, batch, progress, skipped + done)
-            done += len(batch)
-        seconds = time.perf_counter() - t0          # the tasks' run: handing out, computing, committing
+        with engine(workers, address, todo[0] if todo else None) as running:      # workers started and warm
+            t0 = time.perf_counter()
+            for batch in running.run(todo):
+                if cancelled is not None and cancelled():
+                    raise KeyboardInterrupt
+                commit(results, batch, progress, skipped + done)
+                done += len(batch)
+            seconds = time.perf_counter() - t0      # the tasks' run: handing out, computing, committing
         from legopt.study.summary import write_summary
         write_summary(results, out)
         return Outcome(study, out, skipped, done, seconds, results)

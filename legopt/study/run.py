@@ -13,7 +13,8 @@ import os
 import time
 import traceback
 from collections import OrderedDict
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Iterable, Iterator
+from contextlib import contextmanager
 
 from legopt import _signals
 from legopt.errors import LegError, ProblemError, WorkerLost
@@ -113,21 +114,82 @@ def run_batch(tasks: list[Task]) -> list[dict]:
     built so far, for counting, not for the table)."""
     from legopt.solving import builds
     out = []
-    for t in tasks:
-        r = run_on_worker(t)
-        r["builds"] = builds.counts()
-        out.append(r)
+    with heap_kept():
+        for t in tasks:
+            r = run_on_worker(t)
+            r["builds"] = builds.counts()
+            out.append(r)
     return out
 
 
-def warm() -> str:
-    """Import what a solve uses, so that a worker's first task pays for its solve, not for Python's
-    imports; returns the worker's name."""
+M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3        # glibc's mallopt parameters (malloc.h)
+MMAP_DEFAULT = 128 * 1024                          # glibc's M_MMAP_THRESHOLD before any adjustment
+HEAP_MMAP, HEAP_TRIM = 32 << 20, 64 << 20          # where glibc's own adjustment tops out on 64 bits
+
+
+@contextmanager
+def heap_kept() -> Iterator[None]:
+    """A batch with the heap a solve expects, in a worker whose environment fixes glibc's trim
+    threshold (Dask's nanny starts its workers with ``MALLOC_TRIM_THRESHOLD_=65536``).  A fixed
+    threshold turns glibc's own adjustment off, so every buffer over 128 KiB that a solve allocates
+    is mapped and unmapped afresh, page faults and all: Dask workers ran the benchmark's tasks ~20 %
+    slower than the local pool's.  For the batch the thresholds are where glibc's adjustment would
+    take them (32 MiB mapped, 64 MiB trimmed); after it the worker's own are put back and its free
+    memory handed back to the system (``malloc_trim``), which is what the setting is for.  Elsewhere
+    (no such variable, not glibc) nothing is changed."""
+    trim = os.environ.get("MALLOC_TRIM_THRESHOLD_")
+    libc = _glibc() if trim is not None else None
+    if libc is None:
+        yield
+        return
+    mmap = os.environ.get("MALLOC_MMAP_THRESHOLD_", MMAP_DEFAULT)
+    libc.mallopt(M_MMAP_THRESHOLD, HEAP_MMAP)
+    libc.mallopt(M_TRIM_THRESHOLD, HEAP_TRIM)
+    try:
+        yield
+    finally:
+        libc.mallopt(M_MMAP_THRESHOLD, _whole(mmap, MMAP_DEFAULT))
+        libc.mallopt(M_TRIM_THRESHOLD, _whole(trim, HEAP_TRIM))
+        libc.malloc_trim(0)
+
+
+def _whole(text: object, default: int) -> int:
+    try:
+        return int(str(text))
+    except ValueError:
+        return default
+
+
+def _glibc():
+    """The C library, if it is glibc (it has ``mallopt`` and ``malloc_trim``); else None."""
+    import ctypes
+    try:
+        libc = ctypes.CDLL(None)
+        libc.mallopt.argtypes, libc.malloc_trim.argtypes = (ctypes.c_int, ctypes.c_int), (ctypes.c_size_t,)
+        return libc
+    except (OSError, AttributeError):
+        return None
+
+
+def warm(first: Task | None = None) -> dict:
+    """Import what a solve uses and build ``first``'s problem (its NLP and kernels, kept in the
+    worker's caches), so that the worker's first task pays for its solve, not for Python's imports or
+    for building its structure; returns the worker's name and what it has built
+    (``legopt.solving.builds``).  A ``first`` that fails to build is left to its task, which reports
+    it as a row."""
     import legopt.output.params  # noqa: F401
     import legopt.problem.schema  # noqa: F401
     import legopt.solving.nlp  # noqa: F401
     import legopt.solving.strategy  # noqa: F401
-    return f"{os.uname().nodename}:{os.getpid()}"
+    if first is not None:
+        from legopt.solving import kernel
+        try:
+            with kernel.default_threads(1):
+                _prepared(first)
+        except Exception:              # noqa: BLE001 — the task itself says what is wrong with it
+            pass
+    from legopt.solving import builds
+    return {"worker": f"{os.uname().nodename}:{os.getpid()}", "builds": builds.counts()}
 
 
 TARGET_BATCH_S = 0.25      # a batch's aim in seconds of work: long against a round trip, short against a commit
@@ -170,89 +232,177 @@ class Batches:
         self.seconds.extend(float(r["row"].get("seconds", 0.0)) for r in results)
 
 
-def run_local(tasks: Iterable[Task], workers: int, *, batches: Batches | None = None) -> Iterator[list[dict]]:
-    """Batches of results as they come back from ``workers`` local processes (spawned: CasADi and
-    forked threads do not mix), started once and warmed (imports) before the first task, fed batches
-    (``Batches``); each process keeps what it built.  One worker runs the tasks in this process, handing them back
-    about ``TARGET_BATCH_S`` of work at a time (a commit costs ~25 ms of fsyncs, whatever its size)."""
-    tasks = list(tasks)
-    if workers <= 1:
-        pending, spent = [], 0.0
-        for t in tasks:
-            pending.append(run_task(t))
-            spent += pending[-1]["row"]["seconds"]
-            if spent >= TARGET_BATCH_S:
-                yield pending
-                pending, spent = [], 0.0
-        if pending:
+class Local:
+    """``workers`` local processes (spawned: CasADi and forked threads do not mix), started and warmed
+    (``warm``: imports, and the first task's structure built) on entry, before the first task is
+    handed out; ``run`` feeds them batches (``Batches``) and yields the results of each as it comes
+    back; each process keeps what it built.  One worker runs the tasks in this process instead,
+    handing them back about ``TARGET_BATCH_S`` of work at a time (a commit costs ~25 ms of fsyncs,
+    whatever its size).  On exit the processes end; a stop does not wait for the tasks in flight:
+    their workers end when this process does (``_signals.worker``), and their results would not be
+    committed anyway."""
+
+    def __init__(self, workers: int, first: Task | None = None) -> None:
+        self.workers, self.first = max(1, workers), first
+        self.pool = None
+        self.finished = False
+        self.warmed: list[dict] = []          # each process's ``warm`` once it is up: name, builds
+
+    def __enter__(self) -> Local:
+        if self.first is None:             # nothing to run: no process is started
+            return self
+        if self.workers == 1:
+            self.warmed = [warm(self.first)]
+            return self
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+        ctx = mp.get_context("spawn")
+        ready = ctx.Queue()
+        self.pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx, initializer=start_worker,
+                                        initargs=(os.getpid(), self.first, ready))
+        try:
+            self._wait_until_warm(ready)
+        except BaseException:
+            self.__exit__(None, None, None)
+            raise
+        return self
+
+    def _wait_until_warm(self, ready) -> None:
+        """Every process started and warm: each says so on ``ready`` once ``start_worker`` is done;
+        a no-op job per worker makes the pool start them all now."""
+        import queue
+        from concurrent.futures.process import BrokenProcessPool
+        started = [self.pool.submit(os.getpid) for _ in range(self.workers)]
+        while len(self.warmed) < self.workers:
+            try:
+                self.warmed.append(ready.get(timeout=0.1))
+            except queue.Empty:
+                if any(f.done() and isinstance(f.exception(), BrokenProcessPool) for f in started):
+                    raise WorkerLost("a local worker process ended abruptly while it started") from None
+        ready.close()
+
+    def __exit__(self, *exc) -> None:
+        if self.pool is not None:
+            self.pool.shutdown(wait=self.finished, cancel_futures=True)
+            self.pool = None
+
+    def run(self, tasks: Iterable[Task], batches: Batches | None = None) -> Iterator[list[dict]]:
+        tasks = list(tasks)
+        if self.pool is None:
+            yield from _in_process(tasks)
+            self.finished = True
+            return
+        from concurrent.futures import FIRST_COMPLETED, wait
+        from concurrent.futures.process import BrokenProcessPool
+        plan = batches or Batches(tasks, self.workers)
+        flying: set = set()
+        try:
+            while plan or flying:
+                while plan and len(flying) < IN_FLIGHT * self.workers:
+                    flying.add(self.pool.submit(run_batch, plan.take()))
+                done, flying = wait(flying, return_when=FIRST_COMPLETED)
+                arrived = [r for f in done for r in f.result()]      # every batch back by now: one commit
+                plan.done(arrived)
+                yield arrived
+        except BrokenProcessPool:
+            raise WorkerLost("a local worker process ended abruptly (killed, or out of memory) with tasks in hand") from None
+        self.finished = True
+
+
+def _in_process(tasks: list[Task]) -> Iterator[list[dict]]:
+    pending, spent = [], 0.0
+    for t in tasks:
+        pending.append(run_task(t))
+        spent += pending[-1]["row"]["seconds"]
+        if spent >= TARGET_BATCH_S:
             yield pending
-        return
-    import multiprocessing as mp
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-    from concurrent.futures.process import BrokenProcessPool
-    plan = batches or Batches(tasks, workers)
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
-                               initializer=start_worker, initargs=(os.getpid(),))
-    finished = False
-    flying: set = set()
-    try:
-        while plan or flying:
-            while plan and len(flying) < IN_FLIGHT * workers:
-                flying.add(pool.submit(run_batch, plan.take()))
-            done, flying = wait(flying, return_when=FIRST_COMPLETED)
-            arrived = [r for f in done for r in f.result()]      # every batch back by now: one commit
-            plan.done(arrived)
-            yield arrived
-        finished = True
-    except BrokenProcessPool:
-        raise WorkerLost("a local worker process ended abruptly (killed, or out of memory) with tasks in hand") from None
-    finally:
-        # a stop does not wait for the tasks in flight: their workers end when this process does
-        # (``_signals.worker``), and their results would not be committed anyway
-        pool.shutdown(wait=finished, cancel_futures=True)
+            pending, spent = [], 0.0
+    if pending:
+        yield pending
 
 
-def start_worker(parent: int) -> None:
-    """A local pool's process, before its first task: it ends with its parent (``_signals.worker``)
-    and has imported what a solve uses (``warm``)."""
+def run_local(tasks: Iterable[Task], workers: int, *, batches: Batches | None = None) -> Iterator[list[dict]]:
+    """Batches of results as they come back from ``workers`` local processes (``Local``), started
+    and warmed first."""
+    tasks = list(tasks)
+    with Local(workers, tasks[0] if tasks else None) as local:
+        yield from local.run(tasks, batches)
+
+
+def start_worker(parent: int, first: Task | None = None, ready=None) -> None:
+    """A local pool's process, before its first task: it ends with its parent (``_signals.worker``),
+    has imported what a solve uses and built the first task's structure (``warm``), and says so on
+    ``ready``."""
     _signals.worker(parent)
-    warm()
+    warmed = warm(first)
+    if ready is not None:
+        ready.put(warmed)
 
 
-def run_dask(tasks: Iterable[Task], address: str, *, connect_timeout: float = CLIENT_S,
-             batches: Batches | None = None) -> Iterator[list[dict]]:
-    """Batches of results as they come back from the Dask cluster at ``address``: its workers warmed
-    first, then fed batches (``Batches``, sized for the workers the cluster has) through
-    ``Client.submit``, the results of the batches finished by then yielded together.  A worker that
-    dies has its batches run elsewhere (Dask's own rescheduling); the client reconnects to none of
-    it by hand."""
-    try:
-        from distributed import Client, as_completed
-    except ImportError:
-        raise ProblemError("run_study", "scheduler", address, "needs Dask: pip install 'legopt[dask]'",
-                           argument="scheduler") from None
-    try:
-        client = Client(address, timeout=connect_timeout)
-    except (OSError, TimeoutError, ValueError) as err:
-        raise ProblemError("run_study", "scheduler", address, f"no Dask scheduler answered ({type(err).__name__})",
-                           argument="scheduler") from None
-    try:
-        workers = len(client.run(warm)) or 1
+class Cluster:
+    """The Dask cluster at ``address``: connected and its workers warmed (``warm``: imports, and the
+    first task's structure built) on entry, before the first task is handed out; ``run`` feeds them
+    batches (``Batches``, sized for the workers the cluster has) through ``Client.submit`` and yields
+    the results of the batches finished by then together.  A worker that dies has its batches run
+    elsewhere (Dask's own rescheduling); the client reconnects to none of it by hand."""
+
+    def __init__(self, address: str, first: Task | None = None, *, connect_timeout: float = CLIENT_S) -> None:
+        self.address, self.first, self.connect_timeout = address, first, connect_timeout
+        self.client = None
+        self.workers = 1
+        self.warmed: list[dict] = []          # each worker's ``warm``: name, builds
+
+    def __enter__(self) -> Cluster:
+        try:
+            from distributed import Client
+        except ImportError:
+            raise ProblemError("run_study", "scheduler", self.address, "needs Dask: pip install 'legopt[dask]'",
+                               argument="scheduler") from None
+        try:
+            self.client = Client(self.address, timeout=self.connect_timeout)
+        except (OSError, TimeoutError, ValueError) as err:
+            raise ProblemError("run_study", "scheduler", self.address, f"no Dask scheduler answered ({type(err).__name__})",
+                               argument="scheduler") from None
+        try:
+            self.warmed = list(self.client.run(warm, self.first).values())
+            self.workers = len(self.warmed) or 1
+        except BaseException:
+            self.__exit__(None, None, None)
+            raise
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.client is not None:
+            self.client.close()
+            self.client = None
+
+    def run(self, tasks: Iterable[Task], batches: Batches | None = None) -> Iterator[list[dict]]:
+        from distributed import as_completed
+        client, workers = self.client, self.workers
         plan = batches or Batches(tasks, workers)
         first = [client.submit(run_batch, plan.take(), pure=False) for _ in range(IN_FLIGHT * workers) if plan]
-        flying = as_completed(first)
+        flying = as_completed(first, loop=client.loop)      # this client's loop, not the default client's
         for done in flying.batches():                                # every batch back by now: one commit
             arrived = [r for f in done for r in f.result()]
             plan.done(arrived)
             yield arrived
             while plan and flying.count() < IN_FLIGHT * workers:
                 flying.add(client.submit(run_batch, plan.take(), pure=False))
-    finally:
-        client.close()
 
 
-def engine(workers: int | None, scheduler: str | None) -> Callable[[list[Task]], Iterator[list[dict]]]:
+def run_dask(tasks: Iterable[Task], address: str, *, connect_timeout: float = CLIENT_S,
+             batches: Batches | None = None) -> Iterator[list[dict]]:
+    """Batches of results as they come back from the Dask cluster at ``address`` (``Cluster``), its
+    workers warmed first."""
+    tasks = list(tasks)
+    with Cluster(address, tasks[0] if tasks else None, connect_timeout=connect_timeout) as cluster:
+        yield from cluster.run(tasks, batches)
+
+
+def engine(workers: int | None, scheduler: str | None, first: Task | None = None) -> Local | Cluster:
+    """Where a study's tasks run, as a context manager that starts and warms it (``first``: the task
+    whose structure every worker builds before the first task is handed out): the Dask cluster at
+    ``scheduler``, else ``workers`` local processes (default: every core)."""
     if scheduler:
-        return lambda tasks: run_dask(tasks, scheduler)
-    n = workers or os.cpu_count() or 1
-    return lambda tasks: run_local(tasks, n)
+        return Cluster(scheduler, first)
+    return Local(workers or os.cpu_count() or 1, first)
