@@ -1,6 +1,7 @@
 """Design studies: expansion, results that match single solves, locally and on a Dask cluster
 started from the command line, resuming after SIGKILL, a Dask worker killed mid-study."""
 import csv
+import io
 import json
 import os
 import signal
@@ -355,6 +356,41 @@ def test_a_batch_is_committed_at_once_each_task_once(tmp_path):
     assert float(next(r for r in got if r["task"] == t[1].id)["sigma_max"]) == 0.25
     assert sorted(p.stem for p in (tmp_path / "tasks").glob("*.yaml")) == sorted(x.id for x in t[:4])
     assert len((tmp_path / "computed.log").read_text().splitlines()) == 5           # computations, not rows
+
+
+def test_the_table_is_what_a_whole_rewrite_gives_commit_after_commit(tmp_path):
+    """results.csv re-encodes only a commit's own rows: after every commit (rows out of order, a task
+    again with a new σ, a new optimum column, a NaN) the file is, byte for byte, the table written
+    whole from every row so far."""
+    import math
+    import random
+
+    from legopt.study.results import Results
+    study = load_study("knee-extension-grid")
+    rng = random.Random(5)
+
+    def result(task, k):
+        row = {"task": task.id, **task.values, "status": "solved", "sigma_max": rng.random(), "optimum.m1": rng.random(),
+               "iterations": k, "seconds": 0.1, "worker": "w:1"}
+        if k >= 6 and k % 3 == 0:                                 # a column that comes later
+            row["optimum.m2"] = math.nan if k % 2 else rng.random()
+        return {"row": row, "params": None}
+    rows = {}
+    with Results(tmp_path, study) as res:
+        for k in range(12):
+            batch = [result(t, k) for t in rng.sample(study.tasks[:30], 4)]
+            res.add(*batch)
+            rows |= {r["row"]["task"]: r["row"] for r in batch}
+            optimum = sorted({c for r in rows.values() for c in r if c.startswith("optimum.")})
+            columns = ["task", *(v.name for v in study.variables), "status", "sigma_max", *optimum,
+                       "iterations", "seconds", "worker", "reason"]
+            whole = io.StringIO()
+            w = csv.DictWriter(whole, fieldnames=columns, extrasaction="ignore", lineterminator="\n")
+            w.writeheader()
+            order = [t.id for t in study.tasks]
+            for task in sorted(rows, key=order.index):
+                w.writerow({c: ("" if isinstance(v, float) and math.isnan(v) else v) for c, v in rows[task].items()})
+            assert (tmp_path / "results.csv").read_text(encoding="utf-8") == whole.getvalue(), k
 
 
 def rows_in_order(table: Path) -> list[dict]:
