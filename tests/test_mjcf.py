@@ -328,3 +328,31 @@ def test_legopts_own_exports_of_mechanisms_read_back_to_the_same_R(tmp_path, nam
         built = bare.build({s.name: s.default * s.to_si for s in bare.params})
         from dataclasses import replace
         assert np.abs(shock.transmission(replace(built, rotors=())) - shock.transmission(leg)).max() > 1e-6
+
+
+@pytest.mark.sim
+@pytest.mark.subprocess
+def test_an_edit_in_a_file_the_mjcf_includes_is_another_robot(tmp_path):
+    """The five-bar fixture split in two (a main file that only includes the robot): an edited mass
+    in the included file gives another structure (another NLP and kernels, not the old one's) and
+    another problem identity (a parameter set of the old robot no longer applies); the main file's
+    bytes did not change.  The identity is the same in another process (it names the robot, not the
+    run)."""
+    from legopt.output.params import problem_identity
+    (tmp_path / "robot.xml").write_text(Path(FIVE_BAR).read_text())
+    main = tmp_path / "main.xml"
+    main.write_text('<mujoco model="split">\n  <include file="robot.xml"/>\n</mujoco>\n')
+    f = tmp_path / "split.yaml"
+    f.write_text(f"description: the five-bar fixture through an include\nleg:\n  mjcf: {main}\n  foot: foot\n")
+    before = load(str(f))
+    other = subprocess.run([sys.executable, "-c", "import sys, legopt; from legopt.output.params import problem_identity; "
+                            "print(problem_identity(legopt.load(sys.argv[1])))", str(f)], capture_output=True, text=True, timeout=300)
+    assert other.returncode == 0, other.stderr
+    assert other.stdout.split()[-1] == problem_identity(before)
+    text = (tmp_path / "robot.xml").read_text()
+    assert 'mass="0.12"' in text
+    (tmp_path / "robot.xml").write_text(text.replace('mass="0.12"', 'mass="0.14"', 1))
+    after = load(str(f))
+    assert problem_identity(after) != problem_identity(before)
+    assert after.template.identity != before.template.identity
+    assert not np.allclose(verify(after, {}).R[0], verify(before, {}).R[0], rtol=1e-6, atol=0)

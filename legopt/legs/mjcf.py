@@ -208,7 +208,8 @@ def mjcf_template(spec: MjcfLeg, *, relative_to: Path | None = None):
     pm, frames = tree_model(tree, skip={r.body for r in leg_rotors}, remainders=remainders, stance=stance)
     urdf_spec = UrdfLeg(str(tree.path), tree.body_name(tree.root), spec.feet[0], tuple(spec.stance) + tuple(n for n, _, _ in stance),
                         spec.Q, spec.configuration, None, spec.planar, tuple(spec.feet[1:]), spec.together, tuple(loops))
-    robot = Robot(urdf_spec, tree.path, model=pm, kind="mjcf", ties=tree.tie_rows(pm, rest_rotors), offsets=tree.offsets())
+    robot = Robot(urdf_spec, tree.path, model=pm, kind="mjcf", ties=tree.tie_rows(pm, rest_rotors), offsets=tree.offsets(),
+                  digest=tree.digest())
     index = {pm.names[j]: i for i, j in enumerate(robot.chain, 1)}
     armature = {n: float(pm.armature[pm.joints[pm.getJointId(n)].idx_v]) for n in index}
     for r in leg_rotors:

@@ -12,6 +12,7 @@ base frame is the world frame at impact, as for a URDF leg).
 """
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -62,6 +63,15 @@ class MjcfTree:
             raise LegError(f"{self.where}: joint {self.joint_name(stray[0])!r} moves a body outside the free root's tree")
         if getattr(m, "nflex", 0):
             raise LegError(f"{self.where}: has {m.nflex} flex (deformable) object(s), which legopt cannot model")
+
+    def digest(self) -> str:
+        """The compiled model hashed (MuJoCo's binary save of it): what the file and every file it
+        includes say of the robot, so an edit to an included file makes another robot (the file's
+        own bytes alone missed it)."""
+        mj, m = self.mj, self.model
+        buf = np.empty(mj.mj_sizeModel(m), dtype=np.uint8)
+        mj.mj_saveModel(m, None, buf)
+        return "mjcf:" + hashlib.sha256(buf.tobytes()).hexdigest()
 
     # -- names -------------------------------------------------------------------------------------
     def _named(self, kind, i: int, fallback: str) -> str:

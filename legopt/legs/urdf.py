@@ -110,12 +110,15 @@ class Robot:
     parsed already (from an MJCF, whose compiler has judged its inertias); ``kind`` names the file's
     format in errors; ``ties`` are rows T q̇ = 0 over the model's velocity (rotors geared to joints
     of the rest of the robot), added to the rest's contacts; ``offsets`` the angle per joint at which
-    the model's pose is written (angles given to ``q`` are measured as the file measures them)."""
+    the model's pose is written (angles given to ``q`` are measured as the file measures them);
+    ``digest`` what the robot is, hashed (default: the file's bytes; an MJCF's compiled model, which
+    holds what the files it includes say)."""
 
     def __init__(self, spec: UrdfLeg, path: Path, model=None, kind: str = "urdf", ties: np.ndarray | None = None,
-                 offsets: Mapping[str, float] | None = None) -> None:
+                 offsets: Mapping[str, float] | None = None, digest: str | None = None) -> None:
         pin = _pin()
         self.pin, self.spec, self.path, self.kind = pin, spec, path, kind
+        self.digest = digest
         self.offsets = dict(offsets or {})      # joint → the angle its file's pose is written at (MJCF's qpos0)
         unphysical = None
         if model is None:
@@ -467,7 +470,7 @@ def robot_template(robot: Robot, *, rotors: Mapping[str, tuple[float, float]], e
            + (f".  {extras.doc}" if extras.doc else ""))
     loop_angles = frozenset(f"q_{leg_joints[i - 1]}" for i in loops.angles) if loops else frozenset()
     import hashlib
-    identity = (robot.kind, str(robot.path.resolve()), hashlib.sha256(robot.path.read_bytes()).hexdigest(), spec.base, spec.feet,
+    identity = (robot.kind, str(robot.path.resolve()), robot.digest or hashlib.sha256(robot.path.read_bytes()).hexdigest(), spec.base, spec.feet,
                 spec.stance, spec.Q, spec.planar, spec.together, spec.loops)   # not the configuration, nor the SRDF: they give defaults
     return UrdfTemplate(name=f"{robot.kind} {robot.path.name}", doc=doc, params=tuple(params), build=build, identity=identity,
                         links=robot.links, body_names=(spec.base,) + robot.links, joints=tuple(leg_joints), angle=f"q_{m.names[robot.chain[-1]]}", extents=extents,

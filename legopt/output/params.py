@@ -20,8 +20,8 @@ def problem_hash(text: str) -> str:
 
 
 def problem_identity(problem: Problem) -> str:
-    """What a parameter set's values mean, hashed: the leg (the template, or the URDF's text and the
-    chain taken from it; parts, rotors, rig) and the free parameters with their units.  A renamed
+    """What a parameter set's values mean, hashed: the leg (the template, or the URDF's text, an
+    MJCF's compiled model, and the chain taken from it; parts, rotors, rig) and the free parameters with their units.  A renamed
     copy of a problem has the same identity; so does one whose fixed values, scenarios, boxes or
     constraints were edited (the set still applies, and says what differs); another leg, or other
     design variables, does not."""
@@ -29,7 +29,7 @@ def problem_identity(problem: Problem) -> str:
     robot = getattr(t, "robot", None)
     text = lambda ex: None if ex is None else ex.text
     what = {"template": t.name, "leg": t.doc,
-            "urdf": None if robot is None else problem_hash(Path(robot.path).read_text(encoding="utf-8", errors="replace")),
+            "urdf": None if robot is None else (robot.digest or problem_hash(Path(robot.path).read_text(encoding="utf-8", errors="replace"))),
             "parts": [[ps.link, ps.kind, text(ps.mass), [text(x) for x in ps.at], [text(x) for x in ps.to or ()], text(ps.radius)]
                       for ps in problem.parts],
             "rotors": [[r.name, r.housed_in, text(r.gear), [[j, text(c)] for j, c in r.rates], text(r.inertia),
