@@ -161,7 +161,10 @@ def long_run(study: Path, work: Path, env: dict, workers: int, n: int) -> dict:
     at100 = at_end = float("nan")
     seen = 0
     while p.poll() is None:
-        lines = log.read_bytes().count(b"\n") if log.is_file() else 0
+        try:
+            lines = log.read_bytes().count(b"\n")
+        except FileNotFoundError:            # not yet written, or between a commit's two renames
+            lines = seen
         if lines >= min(100, n) and at100 != at100:
             at100 = resident_mb(p.pid)
         if lines >= n and at_end != at_end:
@@ -193,6 +196,7 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=3, help="runs of each study route, interleaved; medians printed")
     ap.add_argument("--long", type=int, default=10_000, help="tasks of the long run (0: none)")
     ap.add_argument("--long-task", choices=("solve", "evaluate"), default="solve")
+    ap.add_argument("--long-only", action="store_true", help="the long run alone")
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args()
     if args.quick:
@@ -201,6 +205,8 @@ def main() -> None:
     work = Path(tempfile.mkdtemp(prefix="legopt-study-bench-"))
     env = dict(os.environ, LEGOPT_CACHE_DIR=str(work / "kernel-cache"))      # the warm runs' cache
     env.pop("PYTHONDONTWRITEBYTECODE", None)
+    if args.long_only:
+        return long_report(args, work, env)
     grid = grid_study(work, n)
     say(f"study throughput on {n} tasks of knee-extension-grid (each a 2-start solve), {os.cpu_count()} cores, "
         f"{rounds} round{'s' if rounds > 1 else ''} of each route; in {work}")
@@ -263,14 +269,18 @@ def main() -> None:
         f"{warm['wall'] / med['local pool, 2 workers']['wall']:.2f}×, Dask {med['Dask, 1 worker']['wall'] / med['Dask, 2 workers']['wall']:.2f}×)")
     say(f"study against the shell loop (1 worker, warm): {rate['local, 1 worker, warm cache'] / shell_rate:.1f}×")
     if args.long:
-        say(f"\n[long] {args.long} sampled {args.long_task} tasks of solo12-redesign (3 free parameters) on the local pool, 2 workers …")
-        r = long_run(long_study(work, args.long, args.long_task), work, env, 2, args.long)
-        say(f"long run: {r['computed']} tasks in {r['seconds']:.1f} s: {r['computed'] / r['seconds']:.2f} tasks/s, "
-            f"{r['computed'] / r['seconds'] / 2:.2f} per core (mean task {1e3 * r['task_s']:.1f} ms); "
-            f"resident memory of the study's processes {r['rss_100']:.0f} MB at task 100, {r['rss_end']:.0f} MB at the end "
-            f"({r['rss_end'] / r['rss_100']:.2f}×); {r['solved']} solved, {r['failed']} not")
-        say(f"load average after the long run: {loadavg()}")
+        long_report(args, work, env)
 
+
+def long_report(args, work: Path, env: dict) -> None:
+    say(f"\n[long] {args.long} sampled {args.long_task} tasks of solo12-redesign (3 free parameters) on the local pool, 2 workers; "
+        f"load average {loadavg()} …")
+    r = long_run(long_study(work, args.long, args.long_task), work, env, 2, args.long)
+    say(f"long run: {r['computed']} tasks in {r['seconds']:.1f} s: {r['computed'] / r['seconds']:.2f} tasks/s, "
+        f"{r['computed'] / r['seconds'] / 2:.2f} per core (mean task {1e3 * r['task_s']:.1f} ms); "
+        f"resident memory of the study's processes {r['rss_100']:.0f} MB at task 100, {r['rss_end']:.0f} MB at the end "
+        f"({r['rss_end'] / r['rss_100']:.2f}×); {r['solved']} solved, {r['failed']} not")
+    say(f"load average after the long run: {loadavg()}")
 
 if __name__ == "__main__":
     main()

@@ -187,7 +187,14 @@ INJECT = textwrap.dedent("""
             if count[0] == k:
                 full()
         return real_replace(a, b, *args, **kw)
-    os.replace = replace
+    real_link = os.link
+    def link(a, b, *args, **kw):                  # an old file kept by a second link: the commit
+        if phase == "commit" and os.path.abspath(str(a)).startswith(out + os.sep):
+            count[0] += 1
+            if count[0] == k:
+                full()
+        return real_link(a, b, *args, **kw)
+    os.replace, os.link = replace, link
     import pathlib
     real_write = pathlib.Path.write_text
     def write_text(self, *a, **kw):               # a file written into the staging folder
@@ -205,7 +212,7 @@ INJECT = textwrap.dedent("""
 @pytest.mark.slow
 @pytest.mark.parametrize("phase, k", [("write", 1), ("write", 2), ("commit", 1), ("commit", 2), ("commit", 4)])
 def test_no_space_left_during_an_export_is_one_line_and_the_folder_unchanged(phase, k, tmp_path):
-    """ENOSPC while the files are written into staging, or at the journal or a rename of the commit:
+    """ENOSPC while the files are written into staging, or at the journal, a link or a rename of the commit:
     one line, exit 2, and the old set in place (the rollback)."""
     r, _ = legopt(*ROBOT, "--set", "a1=0.21", "--urdf", "o/leg.urdf", "--mjcf", "o/leg.xml", cwd=tmp_path)
     assert r.returncode == 0, r.stderr

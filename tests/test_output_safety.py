@@ -96,7 +96,7 @@ def assert_complete(folder: Path) -> str:
 def solve_killed_at(k: int, out: Path, log: Path) -> int:
     """``legopt solve ideal-leg --out OUT`` in a child forked from this process (legopt is already
     imported, so no interpreter starts) that SIGKILLs itself at the k-th step of the commit: a rename
-    inside the folder, or removing the journal (the commit point).  Its output goes to ``log``;
+    or a second link inside the folder, or removing the journal (the commit point).  Its output goes to ``log``;
     returns its wait status."""
     out = os.path.abspath(out)
     pid = os.fork()
@@ -107,7 +107,7 @@ def solve_killed_at(k: int, out: Path, log: Path) -> int:
             os.dup2(sink.fileno(), 1)
             os.dup2(sink.fileno(), 2)
             sys.stdout = sys.stderr = sink
-            real_replace, real_unlink, count = os.replace, os.unlink, [0]
+            real_replace, real_link, real_unlink, count = os.replace, os.link, os.unlink, [0]
 
             def step():
                 count[0] += 1
@@ -119,11 +119,16 @@ def solve_killed_at(k: int, out: Path, log: Path) -> int:
                     step()
                 return real_replace(a, b, *args, **kw)
 
+            def link(a, b, *args, **kw):         # an old file kept by a second link, before its new one comes in
+                if os.path.abspath(str(a)).startswith(out + os.sep):
+                    step()
+                return real_link(a, b, *args, **kw)
+
             def unlink(p, *args, **kw):          # removing the journal: the commit point
                 if os.path.abspath(str(p)) == os.path.join(out, ".legopt-commit.json"):
                     step()
                 return real_unlink(p, *args, **kw)
-            os.replace, os.unlink = replace, unlink
+            os.replace, os.link, os.unlink = replace, link, unlink
             from legopt.cli import main
             code = main(["solve", "ideal-leg", "--out", out])
         finally:
@@ -138,6 +143,36 @@ def solve_killed_at(k: int, out: Path, log: Path) -> int:
     return ended[1]
 
 
+def test_a_file_a_commit_replaces_is_there_at_every_step(tmp_path, monkeypatch):
+    """A program reading a folder while legopt commits to it (a study's computed.log, polled) finds
+    each file at every step of the commit, old or new, never missing."""
+    from legopt.output.files import commit_files
+    names = ("results.csv", "computed.log")
+
+    def write(text):
+        return lambda d: [(d / n).write_text(f"{text} {n}") for n in names]
+    commit_files(tmp_path, names, write("old"))
+    seen = set()
+    real_replace, real_link = os.replace, os.link
+
+    def look():
+        seen.update((tmp_path / n).read_text() for n in names)       # FileNotFoundError if one is missing
+
+    def replace(a, b, *args, **kw):
+        look()
+        real_replace(a, b, *args, **kw)
+        look()
+
+    def link(a, b, *args, **kw):
+        look()
+        real_link(a, b, *args, **kw)
+        look()
+    monkeypatch.setattr(os, "replace", replace)
+    monkeypatch.setattr(os, "link", link)
+    commit_files(tmp_path, names, write("new"))
+    assert seen == {f"{t} {n}" for t in ("old", "new") for n in names}
+
+
 @pytest.fixture(scope="module")
 def old_set(tmp_path_factory):
     d = tmp_path_factory.mktemp("old")
@@ -150,7 +185,7 @@ def old_set(tmp_path_factory):
 def test_sigkill_at_every_step_of_the_commit_leaves_old_or_new_after_the_next_run(old_set, tmp_path, legopt_here):
     old, old_print = old_set
     outcomes = {}
-    steps = 1 + 2 * len(FILES) + 1 + 1         # the journal, each old file aside, each new file in, the commit point, past the end
+    steps = 1 + 2 * len(FILES) + 1 + 1         # the journal, each old file kept, each new file in, the commit point, past the end
     assert legopt_here("solve", "ideal-leg", "--out", tmp_path / "warm").returncode == 0   # imports and built functions, for the forks
     for k in range(1, steps + 1):
         d = tmp_path / f"k{k}"

@@ -6,8 +6,11 @@ fresh staging folder inside ``out``; only when all of them exist are they moved 
 
 1. a journal ``.legopt-commit.json`` naming the staging folder, the files and the files to remove
    (``remove``: old files of the same set that this commit does not write again) is written atomically;
-2. each old file is set aside in the staging folder (``.legopt-old/NAME``: the name's length is free);
-3. each new file is moved in;
+2. each old file is kept in the staging folder (``.legopt-old/NAME``: the name's length is free) by
+   a second link to it (moved there where the file system has no hard links), each old file to
+   remove moved there;
+3. each new file is moved in, replacing the old in one rename: a program reading ``out`` meanwhile
+   finds every file at every instant, old or new;
 4. the journal is removed (the commit point), then the staging folder with the old files.
 
 Before any of it: every name must be a plain file name (``check_name``: no folder, no ``..``, none
@@ -294,12 +297,18 @@ def recover(out: Path) -> str | None:
 
 
 def _commit(staging: Path, out: Path, names: Sequence[str], remove: Sequence[str]) -> None:
-    """Move the staged files into ``out`` as one journalled transaction."""
+    """Move the staged files into ``out`` as one journalled transaction.  A file that is replaced is
+    kept for a roll-back by a second link to it, then replaced in one rename, so a reader finds it
+    at every instant, old or new (moving it aside first left a moment with no file, which a program
+    polling a study's computed.log met)."""
     old = staging / OLD
     old.mkdir()
     _write_journal(out, staging.name, names, remove)
     try:
-        for name in (*names, *remove):
+        for name in names:
+            if os.path.lexists(out / name):
+                _keep(out / name, old / name)
+        for name in remove:
             if os.path.lexists(out / name):
                 os.replace(out / name, old / name)
         for name in names:
@@ -310,6 +319,20 @@ def _commit(staging: Path, out: Path, names: Sequence[str], remove: Sequence[str
     _fsync_dir(out)
     os.unlink(out / JOURNAL)      # the commit point
     _fsync_dir(out)
+
+
+NO_LINKS = {errno.EPERM, errno.EOPNOTSUPP, errno.ENOTSUP, errno.EMLINK, errno.ENOSYS, errno.EXDEV}
+
+
+def _keep(path: Path, old: Path) -> None:
+    """``old`` a second name of the file ``path`` (a hard link), or, where the folder's file system
+    has none (or the file has all the links it may), ``path`` moved there."""
+    try:
+        os.link(path, old, follow_symlinks=False)
+    except OSError as err:
+        if err.errno not in NO_LINKS:
+            raise
+        os.replace(path, old)
 
 
 def _staged(staging: Path, names: Sequence[str]) -> None:
