@@ -9,7 +9,9 @@ the local pool and a Dask cluster on 1 and 2 workers, and a long study's memory.
   ``--shell-tasks`` of them), what a user without `legopt study` writes;
 - `legopt study --workers 1` with an empty kernel cache (cold) and again with it full (warm);
 - the local pool (`--workers 2`) and a Dask cluster started here from the command line
-  (`dask scheduler`, then one `dask worker`, then a second): throughput with 1 and 2 workers;
+  (`dask scheduler`, then one `dask worker`, then a second; with their nannies, as `dask worker`
+  starts them, and again with `--no-nanny`): throughput with 1 and 2 workers, and the CPU seconds
+  the scheduler and the workers spent over each run;
 - each route run ``--rounds`` times (interleaved where the route allows), medians printed;
 - per-task overhead of each route against the task itself: the study's own seconds (its `--json`:
   from the first task handed out to the last result committed, imports and start-up excluded) ×
@@ -184,6 +186,52 @@ def loadavg() -> str:
         return " ".join(f.read().split()[:4])
 
 
+def cpu_seconds(pid: int) -> float:
+    """User and system CPU seconds of a process and its descendants so far (psutil)."""
+    import psutil
+    try:
+        root = psutil.Process(pid)
+        procs = [root, *root.children(recursive=True)]
+    except psutil.NoSuchProcess:
+        return float("nan")
+    total = 0.0
+    for p in procs:
+        try:
+            t = p.cpu_times()
+            total += t.user + t.system
+        except psutil.NoSuchProcess:
+            pass
+    return total
+
+
+def dask_routes(work: Path, env: dict, rounds: int, nanny: bool, measure) -> None:
+    """A Dask cluster started here from the command line (`dask scheduler`, then one `dask worker`,
+    then a second; with their nannies, as `dask worker` starts by default, or ``--no-nanny``): the
+    study ``rounds`` times on 1 worker, then on 2, and the CPU seconds the scheduler and the worker
+    processes (each worker's nanny with it) spent over each run."""
+    tag = "" if nanny else ", no nannies"
+    sched = work / f"scheduler{tag.replace(', ', '-').replace(' ', '-')}.json"
+    procs = [start([sys.executable, "-m", "dask", "scheduler", "--scheduler-file", str(sched), "--host", "127.0.0.1",
+                    "--port", "0", "--no-dashboard"], env)]
+    try:
+        address = scheduler_address(sched, procs[0])
+        from distributed import Client
+        for w in (1, 2):
+            name = f"Dask, {w} worker{'s' if w > 1 else ''}{tag}"
+            say(f"[Dask] legopt study --scheduler: {name}, {rounds} round{'s' if rounds > 1 else ''} …")
+            procs.append(start([sys.executable, "-m", "dask", "worker", address, "--nthreads", "1", "--no-dashboard",
+                                *(() if nanny else ("--no-nanny",))], env))
+            with Client(address, timeout=60) as c:
+                c.wait_for_workers(w, timeout=120)
+            for k in range(rounds):
+                before = [cpu_seconds(p.pid) for p in procs]
+                measure(name, w, f"dask{w}{'n' if nanny else ''}-{k}", env, "--scheduler", address)
+                spent = [cpu_seconds(p.pid) - b for p, b in zip(procs, before)]
+                say(f"    CPU s over the run: scheduler {spent[0]:.2f}, workers {', '.join(f'{x:.2f}' for x in spent[1:])}")
+    finally:
+        stop(procs)
+
+
 def median(xs: list[float]) -> float:
     import statistics
     return statistics.median(xs)
@@ -217,7 +265,7 @@ def main() -> None:
         got = run_study(grid, out, work, run_env, *extra)
         runs.setdefault(name, ([], workers))[0].append(got)
 
-    say(f"[1/6] serial shell loop of `legopt solve` on {args.shell_tasks} tasks …")
+    say(f"[1/4] serial shell loop of `legopt solve` on {args.shell_tasks} tasks …")
     full = load_study("knee-extension-grid")
     shell = full.tasks[:: max(1, len(full.tasks) // args.shell_tasks)][:args.shell_tasks]
     t0 = time.perf_counter()
@@ -227,26 +275,13 @@ def main() -> None:
         timed([sys.executable, "-m", "legopt", "solve", str(f), "--starts", str(t.starts), "--seed", str(t.seed), "--json"], work)
     shell_rate = len(shell) / (time.perf_counter() - t0)
     for k in range(rounds):
-        say(f"[2/6] round {k + 1}: legopt study --workers 1, empty kernel cache (cold) …")
+        say(f"[2/4] round {k + 1}: legopt study --workers 1, empty kernel cache (cold) …")
         measure("local, 1 worker, cold cache", 1, f"cold{k}", dict(env, LEGOPT_CACHE_DIR=str(work / f"cold-cache-{k}")), "--workers", "1")
-        say(f"[3/6] round {k + 1}: legopt study --workers 1, kernel cache full (warm), then --workers 2 (local pool) …")
+        say(f"[3/4] round {k + 1}: legopt study --workers 1, kernel cache full (warm), then --workers 2 (local pool) …")
         measure("local, 1 worker, warm cache", 1, f"warm{k}", env, "--workers", "1")
         measure("local pool, 2 workers", 2, f"pool{k}", env, "--workers", "2")
-    sched = work / "scheduler.json"
-    procs = [start([sys.executable, "-m", "dask", "scheduler", "--scheduler-file", str(sched), "--host", "127.0.0.1",
-                    "--port", "0", "--no-dashboard"], env)]
-    try:
-        address = scheduler_address(sched, procs[0])
-        from distributed import Client
-        for w in (1, 2):
-            say(f"[{3 + w}/6] legopt study --scheduler: Dask, {w} worker{'s' if w > 1 else ''}, {rounds} round{'s' if rounds > 1 else ''} …")
-            procs.append(start([sys.executable, "-m", "dask", "worker", address, "--nthreads", "1", "--no-dashboard"], env))
-            with Client(address, timeout=60) as c:
-                c.wait_for_workers(w, timeout=120)
-            for k in range(rounds):
-                measure(f"Dask, {w} worker{'s' if w > 1 else ''}", w, f"dask{w}-{k}", env, "--scheduler", address)
-    finally:
-        stop(procs)
+    for nanny in (True, False):
+        dask_routes(work, env, rounds, nanny, measure)
     say(f"load average after the throughput runs: {loadavg()}")
     say("\n| route | study s | tasks/s | mean task ms | overhead ms/task | whole process s |")
     say("|---|---|---|---|---|---|")
@@ -265,6 +300,7 @@ def main() -> None:
     say(f"cold against warm cache (one worker): {cold['seconds'] / warm['seconds']:.2f}× the time")
     say(f"2 workers against 1: local pool {rate['local pool, 2 workers'] / rate['local, 1 worker, warm cache']:.2f}×, "
         f"Dask {rate['Dask, 2 workers'] / rate['Dask, 1 worker']:.2f}× "
+        f"(without nannies {rate['Dask, 2 workers, no nannies'] / rate['Dask, 1 worker, no nannies']:.2f}×) "
         f"(whole processes, start-up and summary included: local pool "
         f"{warm['wall'] / med['local pool, 2 workers']['wall']:.2f}×, Dask {med['Dask, 1 worker']['wall'] / med['Dask, 2 workers']['wall']:.2f}×)")
     say(f"study against the shell loop (1 worker, warm): {rate['local, 1 worker, warm cache'] / shell_rate:.1f}×")

@@ -172,8 +172,8 @@ def _glibc():
 
 
 def warm(first: Task | None = None) -> dict:
-    """Import what a solve uses and build ``first``'s problem (its NLP and kernels, kept in the
-    worker's caches), so that the worker's first task pays for its solve, not for Python's imports or
+    """Import what a solve uses and build ``first``'s problem (its NLP, and for a multi-start solve
+    the screening of starting points and its kernel, kept in the worker's caches), so that the worker's first task pays for its solve, not for Python's imports or
     for building its structure; returns the worker's name and what it has built
     (``legopt.solving.builds``).  A ``first`` that fails to build is left to its task, which reports
     it as a row."""
@@ -185,7 +185,12 @@ def warm(first: Task | None = None) -> dict:
         from legopt.solving import kernel
         try:
             with kernel.default_threads(1):
-                _prepared(first)
+                problem, tr = _prepared(first)
+                if tr is not None and first.starts > 1:       # the screening of starting points, and its kernel
+                    import numpy as np
+
+                    from legopt.solving.seeding import screen
+                    screen(problem, np.full((1, len(problem.free)), 0.5))
         except Exception:              # noqa: BLE001 — the task itself says what is wrong with it
             pass
     from legopt.solving import builds
