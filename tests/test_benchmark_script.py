@@ -45,7 +45,8 @@ def test_study_benchmark_quick_run_prints_every_route(tmp_path):
                        capture_output=True, text=True, cwd=tmp_path, timeout=900)
     assert r.returncode == 0, r.stderr
     for route in ("serial shell loop", "local, 1 worker, cold cache", "local, 1 worker, warm cache", "local pool, 2 workers",
-                  "Dask, 1 worker", "Dask, 2 workers", "overhead ms/task", "cold against warm cache", "2 workers against 1",
+                  "Dask, 1 worker", "Dask, 2 workers", "Dask, 2 workers, no nannies", "CPU s over the run: scheduler",
+                  "overhead ms/task", "cold against warm cache", "2 workers against 1", "without nannies",
                   "at task 100", "at the end"):
         assert route in r.stdout
     assert "120 tasks in" in r.stdout and ", 0 not" in r.stdout        # the long run's tasks all solved

@@ -29,6 +29,7 @@ START_METHODS = ("seeded", "uniform")
 # fork the starts only when they would take this long serially: forking, and the collector's
 # freeze, cost more than a quick problem's whole solve
 FORK_WORTH_S = 0.2
+ESTIMATE_TRIES = 3        # evaluations timed for start_estimate: the fastest counts
 # an IPOPT start costs about this many evaluations of the Lagrangian's Hessian and the constraints'
 # Jacobian: the ratio measured over the bundled problems spans 20 to 55 (IPOPT's own per-iteration
 # work is in it), and this one number only has to tell a quick problem from a slow one
@@ -126,14 +127,20 @@ def start_points(tr: Transcription, starts: int, seed: int, method: str = "seede
 
 def start_estimate(tr: Transcription, z0: np.ndarray) -> float:
     """An IPOPT start's wall time, guessed before running one: CALLS_PER_START times one evaluation
-    of the Lagrangian's Hessian and the constraints' Jacobian at z0."""
+    of the Lagrangian's Hessian and the constraints' Jacobian at z0, the fastest of ESTIMATE_TRIES
+    (one evaluation descheduled by a busy machine took several times as long, and forked a 10 ms
+    problem)."""
     w = np.concatenate([z0, [1.0]])
     t_s = tr.t_scale(z0)
     hess, jac = tr.solver.get_function("nlp_hess_l"), tr.solver.get_function("nlp_jac_g")
-    t0 = time.perf_counter()
-    hess(w, tr.parameters(t_s), 1.0, np.ones(len(tr.rows)))
-    jac(w, tr.parameters(t_s))
-    return CALLS_PER_START * (time.perf_counter() - t0)
+    p, lam = tr.parameters(t_s), np.ones(len(tr.rows))
+    best = np.inf
+    for _ in range(ESTIMATE_TRIES):
+        t0 = time.perf_counter()
+        hess(w, p, 1.0, lam)
+        jac(w, p)
+        best = min(best, time.perf_counter() - t0)
+    return CALLS_PER_START * best
 
 
 def worth_forking(tr: Transcription, points: list[np.ndarray], workers: int) -> bool:
