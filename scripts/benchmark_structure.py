@@ -140,6 +140,21 @@ def a1_study(folder: Path, n: int) -> Path:
     return f
 
 
+def compiles_done(timeout: float = 600.0) -> None:
+    """Wait until no kernel compile handed aside (``legopt.solving.compiling``'s build process) runs."""
+    import psutil
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        running = []
+        for p in psutil.process_iter(["cmdline"]):
+            if any("kernel.build(sys.stdin.read())" in part for part in (p.info["cmdline"] or ())):
+                running.append(p)
+        if not running:
+            return
+        time.sleep(0.1)
+    raise SystemExit(f"a kernel compile still ran after {timeout:g} s")
+
+
 def studies(revs: list[Revision], work: Path, quick: bool, repeats: int) -> dict:
     cores = os.cpu_count() or 1
     grid = work / "grid.yaml"
@@ -161,6 +176,7 @@ def studies(revs: list[Revision], work: Path, quick: bool, repeats: int) -> dict
             for rev in revs:
                 cache = Path(tempfile.mkdtemp(dir=work, prefix="cache-"))
                 cold = rev.legopt(["study", str(study), "--out", str(Path(tempfile.mkdtemp(dir=work))), "--workers", str(cores)], work, cache)
+                compiles_done()                   # a compile the cold run handed aside outlives it: warm means built
                 warm = rev.legopt(["study", str(study), "--out", str(Path(tempfile.mkdtemp(dir=work))), "--workers", str(cores)], work, cache)
                 runs[rev.label].append((cold, warm, len(list((cache / "kernels").glob("*.so")))))
         for rev in revs:

@@ -6,7 +6,8 @@ compile of a URDF leg's screening graph of 3 s on an idle core and 15–22 s on 
 (measured).  A short study would spend most of its cold run waiting for that compile.  So the
 screening asks ``kernel_if_ready``: the kernel at once if the cache has it, else its compile is
 handed to a separate process (``kernel.build``, which outlives this one and leaves the kernel in
-the cache for the next) and waited for ``WAIT`` seconds (knee-extension's compiles in ~0.6 s);
+the cache for the next) and waited for ``WAIT`` seconds (knee-extension's compiles in about that
+on an idle core; the Unitree A1 leg's takes 4.3 s, which two workers waiting 2 s spent idle);
 past that the caller maps through CasADi, and later calls take the kernel once the build is done
 (without waiting again).  The build process logs its compile (``LEGOPT_BUILD_LOG``); the process
 that started it counts it (``builds.counts``) when it sees it finish.  ``wait`` blocks until every build this process started is done (for tests that
@@ -19,7 +20,7 @@ import subprocess
 import sys
 import threading
 
-WAIT = 2.0              # seconds the first caller waits for a kernel being compiled before it goes on without one
+WAIT = 0.5              # seconds the first caller waits for a kernel being compiled before it goes on without one
 
 BUILD_PROCESS = ("import sys\nfrom legopt.solving import builds, kernel\nkernel.build(sys.stdin.read())\n"
           "sys.exit(3 if builds.counts().get('compile') else 0)\n")
