@@ -53,8 +53,10 @@ def counts() -> dict[str, int]:
     return dict(_counts)
 
 
-def once(kind: str, key: Hashable, make: Callable[[], T], digest: str = "") -> T:
-    """``make()``'s result for ``(kind, key)``, built on the first call (and counted), then kept."""
+def once(kind: str, key: Hashable, make: Callable[[], T], digest: str | Callable[[], str] = "") -> T:
+    """``make()``'s result for ``(kind, key)``, built on the first call (and counted), then kept;
+    ``digest`` names it in the build log (a callable is asked only when it is built: hashing a
+    structure's text cost a third of a small ``batch_R`` call that found its graph built)."""
     k = (kind, key)
     with _lock:
         if k in _built:
@@ -65,5 +67,5 @@ def once(kind: str, key: Hashable, make: Callable[[], T], digest: str = "") -> T
         _built[k] = value
         while len(_built) > ONCE_SIZE:
             _built.popitem(last=False)
-    noted(kind, digest)
+    noted(kind, digest() if callable(digest) else digest)
     return value

@@ -185,7 +185,7 @@ def shock_graph(problem: Problem, names: tuple[str, ...], scenario: int = 0) -> 
         x = ca.SX.sym("x", len(names))
         leg = sym.problem.state({n: x[i] for i, n in enumerate(names)}, scenario).leg
         return ca.Function("R", [x, sym.inputs], [shock.transmission(leg)], ["x", "p"], ["R"])
-    return builds.once("shock graph", key, make, structure(problem).digest)
+    return builds.once("shock graph", key, make, lambda: structure(problem).digest)
 
 
 def graph_inputs(problem: Problem, scenario: int = 0) -> np.ndarray:

@@ -322,7 +322,7 @@ def transcribe(problem: Problem, *, ipopt: dict | None = None) -> Transcription:
     problem's numbers."""
     st = structure(problem)
     key = (st, tuple(sorted((ipopt or {}).items())))
-    built = builds.once("nlp", key, lambda: build(problem, ipopt), st.digest)
+    built = builds.once("nlp", key, lambda: build(problem, ipopt), lambda: st.digest)
     nums = numbers(problem)
     p = np.concatenate([nums.shared, nums.scenarios.ravel()])      # each scenario's values in turn: S column by column
     rows = []

@@ -42,7 +42,7 @@ def screening_function(problem: Problem) -> tuple[ca.Function, tuple[int, int], 
     of the unit-box point z and the problem's numbers p (``screening_inputs``), with R's size m, the
     scenario count, and the rows' lower and upper limits; built once per structure."""
     st = structure(problem)
-    return builds.once("screening", st, lambda: _screening_function(problem), st.digest)
+    return builds.once("screening", st, lambda: _screening_function(problem), lambda: st.digest)
 
 
 def screening_inputs(problem: Problem) -> np.ndarray:

@@ -44,7 +44,7 @@ class SweepGraph:
 def sweep_graph(problem: Problem, keys: tuple[str, ...], scenario: int) -> SweepGraph:
     """Scenario ``scenario``'s sweep function of (x, p) (see the module's docstring), once per structure."""
     key = (structure(problem).scenario(scenario), tuple(keys))
-    return builds.once("sweep graph", key, lambda: _sweep_graph(problem, keys, scenario), structure(problem).digest)
+    return builds.once("sweep graph", key, lambda: _sweep_graph(problem, keys, scenario), lambda: structure(problem).digest)
 
 
 def _sweep_graph(problem: Problem, keys: tuple[str, ...], scenario: int) -> SweepGraph:
