@@ -230,9 +230,10 @@ def test_a_failure_while_moving_files_in_rolls_back(previous, monkeypatch):
     real, calls = os.replace, []
 
     def flaky(src, dst):
-        calls.append(dst)
-        if len(calls) == len(export_mod.FILES) + 3:      # all old files set aside, three new ones in
-            raise OSError("simulated failure between files")
+        if ".legopt-staging-" in str(src) and ".legopt-old" not in str(dst):
+            calls.append(dst)                            # a new file moving in (old ones are kept by links)
+            if len(calls) == 3:                          # two new ones in, the third failing
+                raise OSError("simulated failure between files")
         return real(src, dst)
     monkeypatch.setattr(files_mod.os, "replace", flaky)
     with pytest.raises(ProblemError, match="simulated failure between files; the commit was rolled back"):

@@ -45,11 +45,16 @@ INJECT = textwrap.dedent("""
         if inside(a):
             step()
         return real_replace(a, b, *args, **kw)
+    real_link = os.link
+    def link(a, b, *args, **kw):     # an old file kept by a second link inside the folder
+        if inside(a):
+            step()
+        return real_link(a, b, *args, **kw)
     def unlink(p, *args, **kw):      # removing a journal: a commit point
         if os.path.basename(str(p)) == ".legopt-commit.json" and inside(p):
             step()
         return real_unlink(p, *args, **kw)
-    os.replace, os.unlink = replace, unlink
+    os.replace, os.link, os.unlink = replace, link, unlink
     from legopt.cli import main
     sys.exit(main(sys.argv[4:]))
 """)
@@ -190,7 +195,7 @@ def held(folder: Path) -> dict[str, str]:
 def test_sigkill_at_every_step_of_an_export_leaves_old_or_new(robot_sets, tmp_path):
     import shutil
     old, old_texts, new_texts = robot_sets
-    n = 1 + 2 * 2 + 1                           # the journal, each old file aside, each new file in, the commit point
+    n = 1 + 2 * 2 + 1                           # the journal, each old file kept, each new file in, the commit point
     outcomes = {}
     for k in range(1, n + 2):                   # and one past the end
         d = tmp_path / f"k{k}"
