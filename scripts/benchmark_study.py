@@ -56,9 +56,9 @@ def problem_files(folder: Path, n: int) -> list[tuple[Path, int, int]]:
     return out
 
 
-def timed(cmd: list[str], cwd: Path) -> float:
+def timed(cmd: list[str], cwd: Path, env: dict | None = None) -> float:
     t0 = time.perf_counter()
-    r = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True)
+    r = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, env=env)
     if r.returncode not in (0, 1):
         raise SystemExit(f"{' '.join(cmd)} failed: {r.stderr}")
     return time.perf_counter() - t0
@@ -186,6 +186,18 @@ def loadavg() -> str:
         return " ".join(f.read().split()[:4])
 
 
+def compiles_done(timeout: float = 600.0) -> None:
+    """Wait until no kernel compile handed aside (``legopt.solving.compiling``'s build process) runs."""
+    import psutil
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if not any(any("kernel.build(sys.stdin.read())" in part for part in (p.info["cmdline"] or ()))
+                   for p in psutil.process_iter(["cmdline"])):
+            return
+        time.sleep(0.1)
+    raise SystemExit(f"a kernel compile still ran after {timeout:g} s")
+
+
 def cpu_seconds(pid: int) -> float:
     """User and system CPU seconds of a process and its descendants so far (psutil)."""
     import psutil
@@ -272,8 +284,10 @@ def main() -> None:
     for t in shell:
         f = work / f"task-{t.id}.yaml"
         f.write_text(yaml.safe_dump(dict(t.document)))
-        timed([sys.executable, "-m", "legopt", "solve", str(f), "--starts", str(t.starts), "--seed", str(t.seed), "--json"], work)
+        timed([sys.executable, "-m", "legopt", "solve", str(f), "--starts", str(t.starts), "--seed", str(t.seed), "--json"], work, env)
     shell_rate = len(shell) / (time.perf_counter() - t0)
+    run_study(grid, "fill-cache", work, env, "--workers", "1")        # the warm runs' cache filled (not counted)
+    compiles_done()
     for k in range(rounds):
         say(f"[2/4] round {k + 1}: legopt study --workers 1, empty kernel cache (cold) …")
         measure("local, 1 worker, cold cache", 1, f"cold{k}", dict(env, LEGOPT_CACHE_DIR=str(work / f"cold-cache-{k}")), "--workers", "1")

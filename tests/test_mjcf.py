@@ -336,8 +336,8 @@ def test_an_edit_in_a_file_the_mjcf_includes_is_another_robot(tmp_path):
     """The five-bar fixture split in two (a main file that only includes the robot): an edited mass
     in the included file gives another structure (another NLP and kernels, not the old one's) and
     another problem identity (a parameter set of the old robot no longer applies); the main file's
-    bytes did not change.  The identity is the same in another process (it names the robot, not the
-    run)."""
+    bytes did not change.  The identity is the same in another process and for a copy of the folder
+    elsewhere (it names the robot, not the run or the place)."""
     from legopt.output.params import problem_identity
     (tmp_path / "robot.xml").write_text(Path(FIVE_BAR).read_text())
     main = tmp_path / "main.xml"
@@ -349,6 +349,12 @@ def test_an_edit_in_a_file_the_mjcf_includes_is_another_robot(tmp_path):
                             "print(problem_identity(legopt.load(sys.argv[1])))", str(f)], capture_output=True, text=True, timeout=300)
     assert other.returncode == 0, other.stderr
     assert other.stdout.split()[-1] == problem_identity(before)
+    moved = tmp_path / "elsewhere"                       # the folder copied: the same robot
+    moved.mkdir()
+    for name in ("robot.xml", "main.xml"):
+        (moved / name).write_text((tmp_path / name).read_text())
+    (moved / "split.yaml").write_text(f.read_text().replace(str(main), str(moved / "main.xml")))
+    assert problem_identity(load(str(moved / "split.yaml"))) == problem_identity(before)
     text = (tmp_path / "robot.xml").read_text()
     assert 'mass="0.12"' in text
     (tmp_path / "robot.xml").write_text(text.replace('mass="0.12"', 'mass="0.14"', 1))

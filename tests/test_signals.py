@@ -422,6 +422,8 @@ def test_the_parent_killed_alone_leaves_no_worker_and_the_rerun_computes_each_ta
     os.kill(p.pid, signal.SIGKILL)             # the parent alone: its workers must notice and end
     p.wait()
     assert gone(p.pid) == []
+    with exclusive(tmp_path / "res"):          # what the next run does first: finish a commit the kill cut short
+        pass
     before = assert_consistent(tmp_path / "res")
     r = subprocess.run([PY, "-m", "legopt", "study", "s.yaml", "--out", "res", "--workers", "2"], cwd=tmp_path,
                        capture_output=True, text=True, timeout=300)

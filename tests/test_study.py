@@ -14,6 +14,7 @@ import pytest
 import yaml
 
 import legopt
+from legopt.errors import ProblemError
 from legopt.study.spec import load_study
 
 from conftest import script
@@ -301,6 +302,54 @@ def test_the_local_pool_starts_once_and_its_workers_keep_what_they_built():
     assert max(plan.sizes) > 1 and sum(plan.sizes) == 24
 
 
+@pytest.mark.slow
+@pytest.mark.subprocess
+def test_a_worker_killed_while_the_pool_starts_is_worker_lost_not_a_hang():
+    """One of two pool processes SIGKILLed while the pool starts (importing, building the first
+    task's NLP): entering ``Local`` raises ``WorkerLost`` instead of waiting for a warm-up that will
+    never come (the no-op jobs that start the pool may both have gone to the other process)."""
+    import threading
+
+    from legopt.errors import WorkerLost
+    from legopt.study import run
+    task = load_study("knee-extension-grid").tasks[0]
+    said: list[BaseException | None] = []
+
+    def enter():
+        try:
+            with run.Local(2, task):
+                said.append(None)
+        except BaseException as err:               # noqa: BLE001 — what entering raised, for the test
+            said.append(err)
+    t = threading.Thread(target=enter, daemon=True)
+    t.start()
+    deadline = time.time() + 60
+    kids: list[int] = []
+    while time.time() < deadline and len(kids) < 2 and not said:
+        kids = [int(d) for d in os.listdir("/proc") if d.isdigit() and _parent_of(int(d)) == os.getpid()
+                and "spawn_main" in _cmdline(int(d))]
+        time.sleep(0.01)
+    assert len(kids) == 2 and not said, (kids, said)
+    os.kill(kids[1], signal.SIGKILL)
+    t.join(120)
+    assert not t.is_alive(), "entering the pool still waited 120 s after one of its processes was killed"
+    assert len(said) == 1 and isinstance(said[0], WorkerLost), said
+
+
+def _parent_of(pid: int) -> int:
+    try:
+        return int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[1])
+    except (OSError, ValueError, IndexError):
+        return -1
+
+
+def _cmdline(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+    except OSError:
+        return ""
+
+
 def test_a_batch_keeps_its_heap_where_the_worker_fixes_the_trim_threshold(monkeypatch):
     """Dask's nanny fixes ``MALLOC_TRIM_THRESHOLD_``, which turns glibc's threshold adjustment off:
     a batch runs with the thresholds glibc would reach, and the worker's own are put back after it,
@@ -327,14 +376,28 @@ def test_a_batch_keeps_its_heap_where_the_worker_fixes_the_trim_threshold(monkey
     assert calls[2:] == [("mallopt", -3, 128 * 1024), ("mallopt", -1, 65536), ("malloc_trim", 0)]
 
 
+@pytest.mark.slow
+@pytest.mark.subprocess
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's mallopt")
-def test_a_batch_under_a_fixed_trim_threshold_runs_on_the_real_allocator(monkeypatch):
+def test_a_batch_under_a_fixed_trim_threshold_runs_on_the_real_allocator_to_the_same_numbers():
+    """A worker whose environment fixes glibc's trim threshold (as Dask's nanny does) runs a batch
+    through the real mallopt and malloc_trim (in a process of its own: the thresholds it leaves fixed
+    would slow every later test here) to the σ_max and optimum this process finds."""
     from legopt.study import run
     assert run._glibc() is not None
-    monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", "65536")
     task = load_study("knee-extension-grid").tasks[0]
-    [r] = run.run_batch([task])
-    assert r["row"]["status"] == "solved"
+    here = run.run_batch([task])[0]["row"]
+    code = ("import json, sys; from legopt.study import run; from legopt.study.spec import load_study; "
+            "r = run.run_batch([load_study('knee-extension-grid').tasks[0]])[0]['row']; "
+            "print(json.dumps({k: v for k, v in r.items() if k == 'status' or k == 'sigma_max' or k.startswith('optimum.')}))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
+                       env=dict(ENV, MALLOC_TRIM_THRESHOLD_="65536"))
+    assert r.returncode == 0, r.stderr
+    there = json.loads(r.stdout.strip().splitlines()[-1])
+    assert there["status"] == here["status"] == "solved"
+    for k, v in there.items():
+        if k != "status":
+            assert v == pytest.approx(here[k], rel=1e-9, abs=1e-12), k
 
 
 def test_a_batch_is_committed_at_once_each_task_once(tmp_path):
@@ -358,16 +421,19 @@ def test_a_batch_is_committed_at_once_each_task_once(tmp_path):
     assert len((tmp_path / "computed.log").read_text().splitlines()) == 5           # computations, not rows
 
 
-def test_the_table_is_what_a_whole_rewrite_gives_commit_after_commit(tmp_path):
+def test_the_table_is_what_a_whole_rewrite_gives_commit_after_commit(tmp_path, monkeypatch):
     """results.csv re-encodes only a commit's own rows: after every commit (rows out of order, a task
-    again with a new σ, a new optimum column, a NaN) the file is, byte for byte, the table written
-    whole from every row so far."""
+    again with a new σ, a new optimum column, a NaN, the rows that had a column again without it) the
+    file is, byte for byte, the table written whole from every row so far; a commit that fails leaves
+    nothing of its rows for the next."""
     import math
     import random
 
+    from legopt.study import results as results_mod
     from legopt.study.results import Results
     study = load_study("knee-extension-grid")
     rng = random.Random(5)
+    by_id = {t.id: t for t in study.tasks}
 
     def result(task, k):
         row = {"task": task.id, **task.values, "status": "solved", "sigma_max": rng.random(), "optimum.m1": rng.random(),
@@ -375,22 +441,40 @@ def test_the_table_is_what_a_whole_rewrite_gives_commit_after_commit(tmp_path):
         if k >= 6 and k % 3 == 0:                                 # a column that comes later
             row["optimum.m2"] = math.nan if k % 2 else rng.random()
         return {"row": row, "params": None}
+
+    def whole(rows):
+        optimum = sorted({c for r in rows.values() for c in r if c.startswith("optimum.")})
+        columns = ["task", *(v.name for v in study.variables), "status", "sigma_max", *optimum,
+                   "iterations", "seconds", "worker", "reason"]
+        out = io.StringIO()
+        w = csv.DictWriter(out, fieldnames=columns, extrasaction="ignore", lineterminator="\n")
+        w.writeheader()
+        order = [t.id for t in study.tasks]
+        for task in sorted(rows, key=order.index):
+            w.writerow({c: ("" if isinstance(v, float) and math.isnan(v) else v) for c, v in rows[task].items()})
+        return out.getvalue()
     rows = {}
     with Results(tmp_path, study) as res:
-        for k in range(12):
-            batch = [result(t, k) for t in rng.sample(study.tasks[:30], 4)]
+        for k in range(14):
+            if k < 13:
+                batch = [result(t, k) for t in rng.sample(study.tasks[:30], 4)]
+            else:                                                 # the rows with optimum.m2 again, without it
+                batch = [result(by_id[task], 1) for task, r in rows.items() if "optimum.m2" in r]
+                assert batch
             res.add(*batch)
             rows |= {r["row"]["task"]: r["row"] for r in batch}
-            optimum = sorted({c for r in rows.values() for c in r if c.startswith("optimum.")})
-            columns = ["task", *(v.name for v in study.variables), "status", "sigma_max", *optimum,
-                       "iterations", "seconds", "worker", "reason"]
-            whole = io.StringIO()
-            w = csv.DictWriter(whole, fieldnames=columns, extrasaction="ignore", lineterminator="\n")
-            w.writeheader()
-            order = [t.id for t in study.tasks]
-            for task in sorted(rows, key=order.index):
-                w.writerow({c: ("" if isinstance(v, float) and math.isnan(v) else v) for c, v in rows[task].items()})
-            assert (tmp_path / "results.csv").read_text(encoding="utf-8") == whole.getvalue(), k
+            assert (tmp_path / "results.csv").read_text(encoding="utf-8") == whole(rows), k
+
+        def full(*args, **kwargs):
+            raise ProblemError(str(tmp_path), "results.csv", "(test)", "cannot be written: no space left")
+        monkeypatch.setattr(results_mod, "commit_files", full)
+        with pytest.raises(ProblemError):
+            res.add(result(study.tasks[40], 6))                   # optimum.m2 again, in a commit that fails
+        monkeypatch.undo()
+        last = result(study.tasks[41], 1)
+        res.add(last)
+        rows[last["row"]["task"]] = last["row"]
+        assert (tmp_path / "results.csv").read_text(encoding="utf-8") == whole(rows)
 
 
 def rows_in_order(table: Path) -> list[dict]:

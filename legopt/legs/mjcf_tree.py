@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import hashlib
 from dataclasses import dataclass
+from xml.etree import ElementTree
 from pathlib import Path
 
 import numpy as np
@@ -65,13 +66,33 @@ class MjcfTree:
             raise LegError(f"{self.where}: has {m.nflex} flex (deformable) object(s), which legopt cannot model")
 
     def digest(self) -> str:
-        """The compiled model hashed (MuJoCo's binary save of it): what the file and every file it
-        includes say of the robot, so an edit to an included file makes another robot (the file's
-        own bytes alone missed it)."""
-        mj, m = self.mj, self.model
-        buf = np.empty(mj.mj_sizeModel(m), dtype=np.uint8)
-        mj.mj_saveModel(m, None, buf)
-        return "mjcf:" + hashlib.sha256(buf.tobytes()).hexdigest()
+        """What the robot's files say, hashed: the MJCF's text and the text of every file it includes
+        (``<include file>``, each by its name as written, in order, recursively), so an edit in an
+        included file makes another robot (the main file's bytes alone missed it), while a copy of
+        the folder elsewhere, or another MuJoCo version, is the same robot.  Meshes are not read
+        (the robot's inertias come from what the files say of them)."""
+        h = hashlib.sha256()
+        seen: set[Path] = set()
+
+        def add(path: Path, name: str) -> None:
+            path = path.resolve()
+            if path in seen or not path.is_file():
+                return
+            seen.add(path)
+            data = path.read_bytes()
+            for part in (name.encode(), len(data).to_bytes(8, "little"), data):
+                h.update(part)
+            try:
+                root = ElementTree.fromstring(data)
+            except ElementTree.ParseError:
+                return
+            for inc in root.iter("include"):
+                f = inc.get("file")
+                if f:                 # MuJoCo reads it from the main file's folder (else the including one's)
+                    found = self.path.parent / f
+                    add(found if found.is_file() else path.parent / f, f)
+        add(self.path, "")               # the main file by its text alone: a renamed copy is the same robot
+        return "mjcf:" + h.hexdigest()
 
     # -- names -------------------------------------------------------------------------------------
     def _named(self, kind, i: int, fallback: str) -> str:

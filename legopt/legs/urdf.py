@@ -111,8 +111,8 @@ class Robot:
     format in errors; ``ties`` are rows T q̇ = 0 over the model's velocity (rotors geared to joints
     of the rest of the robot), added to the rest's contacts; ``offsets`` the angle per joint at which
     the model's pose is written (angles given to ``q`` are measured as the file measures them);
-    ``digest`` what the robot is, hashed (default: the file's bytes; an MJCF's compiled model, which
-    holds what the files it includes say)."""
+    ``digest`` what the robot is, hashed (default: the file's bytes; an MJCF's, its text and the
+    files it includes, ``MjcfTree.digest``)."""
 
     def __init__(self, spec: UrdfLeg, path: Path, model=None, kind: str = "urdf", ties: np.ndarray | None = None,
                  offsets: Mapping[str, float] | None = None, digest: str | None = None) -> None:

@@ -21,7 +21,7 @@ def problem_hash(text: str) -> str:
 
 def problem_identity(problem: Problem) -> str:
     """What a parameter set's values mean, hashed: the leg (the template, or the URDF's text, an
-    MJCF's compiled model, and the chain taken from it; parts, rotors, rig) and the free parameters with their units.  A renamed
+    MJCF's text with the files it includes, and the chain taken from it; parts, rotors, rig) and the free parameters with their units.  A renamed
     copy of a problem has the same identity; so does one whose fixed values, scenarios, boxes or
     constraints were edited (the set still applies, and says what differs); another leg, or other
     design variables, does not."""

@@ -45,15 +45,16 @@ def run_study(study: Study, out: Path, *, workers: int | None = None, scheduler:
         skipped = len(study.tasks) - len(todo)
         if progress is not None:
             progress(None, skipped, len(study.tasks))
-        done = 0
-        with engine(workers, address, todo[0] if todo else None) as running:      # workers started and warm
-            t0 = time.perf_counter()
-            for batch in running.run(todo):
-                if cancelled is not None and cancelled():
-                    raise KeyboardInterrupt
-                commit(results, batch, progress, skipped + done)
-                done += len(batch)
-            seconds = time.perf_counter() - t0      # the tasks' run: handing out, computing, committing
+        done, seconds = 0, 0.0
+        if todo:
+            with engine(workers, address, todo[0]) as running:      # workers started and warm
+                t0 = time.perf_counter()
+                for batch in running.run(todo):
+                    if cancelled is not None and cancelled():
+                        raise KeyboardInterrupt
+                    commit(results, batch, progress, skipped + done)
+                    done += len(batch)
+                seconds = time.perf_counter() - t0      # the tasks' run: handing out, computing, committing
         from legopt.study.summary import write_summary
         write_summary(results, out)
         return Outcome(study, out, skipped, done, seconds, results)

@@ -160,11 +160,13 @@ class Results:
     def _csv(self, rows: Mapping[str, dict], new: Iterable[dict] = ()) -> str:
         """The table's text, rows in the study's order.  Each row is encoded once for the columns it
         was encoded with: a commit encodes its own rows (``new``) and joins the rest as they were,
-        unless a new column came with it (then all are encoded again).  Rewriting a 10,000-row table
+        unless a new column came with it or a task came again (then all are encoded again).  Rewriting a 10,000-row table
         whole took 80 ms a commit, a third of a core on a long study's coordinator."""
         encoded = getattr(self, "_encoded", None)
+        new = list(new)
         optimum = {k for r in new for k in r if k.startswith("optimum.")}
-        if encoded is None or not optimum <= self._optimum:
+        again = any(r["task"] in self.rows for r in new)      # a task again: a column may have gone with its old row
+        if encoded is None or again or not optimum <= self._optimum:
             self._optimum = {k for r in rows.values() for k in r if k.startswith("optimum.")}
             self._columns = self.columns(rows)
             self._order = {t.id: i for i, t in enumerate(self.study.tasks)}
@@ -200,7 +202,11 @@ class Results:
         def write(d: Path) -> None:
             (d / TABLE).write_text(table, encoding="utf-8")
             (d / LOG).write_text(lines, encoding="utf-8")
-        commit_files(self.folder, (TABLE, LOG), write)
+        try:
+            commit_files(self.folder, (TABLE, LOG), write)
+        except BaseException:
+            self._encoded = None            # encoded for rows that are not in the table: encode afresh
+            raise
         self.rows, self.log = rows, log
 
     # -- what the table says --------------------------------------------------------------------------

@@ -173,10 +173,10 @@ def _glibc():
 
 def warm(first: Task | None = None) -> dict:
     """Import what a solve uses and build ``first``'s problem (its NLP, and for a multi-start solve
-    the screening of starting points and its kernel, kept in the worker's caches), so that the worker's first task pays for its solve, not for Python's imports or
-    for building its structure; returns the worker's name and what it has built
-    (``legopt.solving.builds``).  A ``first`` that fails to build is left to its task, which reports
-    it as a row."""
+    the screening of starting points and its kernel, kept in the worker's caches), so that the
+    worker's first task pays for its solve, not for Python's imports or for building its structure;
+    returns the worker's name and what it has built (``legopt.solving.builds``).  A ``first`` that
+    fails to build is left to its task, which reports it as a row; a signal is not such a failure."""
     import legopt.output.params  # noqa: F401
     import legopt.problem.schema  # noqa: F401
     import legopt.solving.nlp  # noqa: F401
@@ -191,8 +191,9 @@ def warm(first: Task | None = None) -> dict:
 
                     from legopt.solving.seeding import screen
                     screen(problem, np.full((1, len(problem.free)), 0.5))
-        except Exception:              # noqa: BLE001 — the task itself says what is wrong with it
-            pass
+        except Exception as err:       # noqa: BLE001 — the task itself says what is wrong with it
+            if interrupted(err):
+                raise KeyboardInterrupt from None
     from legopt.solving import builds
     return {"worker": f"{os.uname().nodename}:{os.getpid()}", "builds": builds.counts()}
 
@@ -254,8 +255,6 @@ class Local:
         self.warmed: list[dict] = []          # each process's ``warm`` once it is up: name, builds
 
     def __enter__(self) -> Local:
-        if self.first is None:             # nothing to run: no process is started
-            return self
         if self.workers == 1:
             self.warmed = [warm(self.first)]
             return self
@@ -274,16 +273,21 @@ class Local:
 
     def _wait_until_warm(self, ready) -> None:
         """Every process started and warm: each says so on ``ready`` once ``start_worker`` is done;
-        a no-op job per worker makes the pool start them all now."""
+        a no-op job per worker makes the pool start them all now.  A process that dies meanwhile
+        (killed, out of memory, its initializer failed) breaks the pool, which then refuses a job:
+        asked every 0.1 s, since the no-op jobs may all have gone to a process that is up already."""
         import queue
         from concurrent.futures.process import BrokenProcessPool
-        started = [self.pool.submit(os.getpid) for _ in range(self.workers)]
-        while len(self.warmed) < self.workers:
-            try:
-                self.warmed.append(ready.get(timeout=0.1))
-            except queue.Empty:
-                if any(f.done() and isinstance(f.exception(), BrokenProcessPool) for f in started):
-                    raise WorkerLost("a local worker process ended abruptly while it started") from None
+        try:
+            for _ in range(self.workers):
+                self.pool.submit(os.getpid)
+            while len(self.warmed) < self.workers:
+                try:
+                    self.warmed.append(ready.get(timeout=0.1))
+                except queue.Empty:
+                    self.pool.submit(os.getpid)              # BrokenProcessPool once a process has died
+        except BrokenProcessPool:
+            raise WorkerLost("a local worker process ended abruptly while it started (killed, or out of memory)") from None
         ready.close()
 
     def __exit__(self, *exc) -> None:
@@ -345,8 +349,8 @@ def start_worker(parent: int, first: Task | None = None, ready=None) -> None:
 
 
 class Cluster:
-    """The Dask cluster at ``address``: connected and its workers warmed (``warm``: imports, and the
-    first task's structure built) on entry, before the first task is handed out; ``run`` feeds them
+    """The Dask cluster at ``address``: connected and each of its workers warmed (``warm``: imports,
+    and the first task's structure built, as a task pinned to it) on entry, before the first task is handed out; ``run`` feeds them
     batches (``Batches``, sized for the workers the cluster has) through ``Client.submit`` and yields
     the results of the batches finished by then together.  A worker that dies has its batches run
     elsewhere (Dask's own rescheduling); the client reconnects to none of it by hand."""
@@ -369,8 +373,13 @@ class Cluster:
             raise ProblemError("run_study", "scheduler", self.address, f"no Dask scheduler answered ({type(err).__name__})",
                                argument="scheduler") from None
         try:
-            self.warmed = list(self.client.run(warm, self.first).values())
-            self.workers = len(self.warmed) or 1
+            # as a task on each worker, not Client.run (which runs on the worker's event loop and would
+            # hold its heartbeats for as long as a large leg takes to build); a worker that leaves
+            # meanwhile has its warm-up run elsewhere rather than waited for
+            addresses = list(self.client.scheduler_info().get("workers", {}))
+            self.warmed = self.client.gather([self.client.submit(warm, self.first, workers=[a], allow_other_workers=True,
+                                                                 pure=False) for a in addresses])
+            self.workers = len(addresses) or 1
         except BaseException:
             self.__exit__(None, None, None)
             raise
