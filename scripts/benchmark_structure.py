@@ -36,6 +36,8 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmark_study import compiles_done  # noqa: E402 (scripts/ is on sys.path when this runs)
+
 REPO = Path(__file__).resolve().parent.parent
 
 A1_URDF_LEG = {"urdf": "a1.urdf", "base": "base", "foot": "FL_foot", "stance": ["FR_foot", "RL_foot", "RR_foot"],
@@ -138,21 +140,6 @@ def a1_study(folder: Path, n: int) -> Path:
     f = folder / "a1-study.yaml"
     f.write_text(yaml.safe_dump(study, sort_keys=False))
     return f
-
-
-def compiles_done(timeout: float = 600.0) -> None:
-    """Wait until no kernel compile handed aside (``legopt.solving.compiling``'s build process) runs."""
-    import psutil
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        running = []
-        for p in psutil.process_iter(["cmdline"]):
-            if any("kernel.build(sys.stdin.read())" in part for part in (p.info["cmdline"] or ())):
-                running.append(p)
-        if not running:
-            return
-        time.sleep(0.1)
-    raise SystemExit(f"a kernel compile still ran after {timeout:g} s")
 
 
 def studies(revs: list[Revision], work: Path, quick: bool, repeats: int) -> dict:

@@ -137,21 +137,27 @@ def stop(procs: list[subprocess.Popen]) -> None:
         p.wait()
 
 
-def resident_mb(pid: int) -> float:
-    """Resident memory of a process and its descendants, MB (psutil, which Dask brings)."""
+def process_tree(pid: int) -> list:
+    """A process and its descendants (psutil, which Dask brings); [] once it has ended."""
     import psutil
     try:
         root = psutil.Process(pid)
-        procs = [root, *root.children(recursive=True)]
+        return [root, *root.children(recursive=True)]
     except psutil.NoSuchProcess:
-        return float("nan")
+        return []
+
+
+def resident_mb(pid: int) -> float:
+    """Resident memory of a process and its descendants, MB."""
+    import psutil
+    procs = process_tree(pid)
     total = 0
     for p in procs:
         try:
             total += p.memory_info().rss
         except psutil.NoSuchProcess:
             pass
-    return total / 2**20
+    return total / 2**20 if procs else float("nan")
 
 
 def long_run(study: Path, work: Path, env: dict, workers: int, n: int) -> dict:
@@ -199,13 +205,9 @@ def compiles_done(timeout: float = 600.0) -> None:
 
 
 def cpu_seconds(pid: int) -> float:
-    """User and system CPU seconds of a process and its descendants so far (psutil)."""
+    """User and system CPU seconds of a process and its descendants so far."""
     import psutil
-    try:
-        root = psutil.Process(pid)
-        procs = [root, *root.children(recursive=True)]
-    except psutil.NoSuchProcess:
-        return float("nan")
+    procs = process_tree(pid)
     total = 0.0
     for p in procs:
         try:
@@ -213,7 +215,7 @@ def cpu_seconds(pid: int) -> float:
             total += t.user + t.system
         except psutil.NoSuchProcess:
             pass
-    return total
+    return total if procs else float("nan")
 
 
 def dask_routes(work: Path, env: dict, rounds: int, nanny: bool, measure) -> None:
