@@ -350,9 +350,9 @@ def start_worker(parent: int, first: Task | None = None, ready=None) -> None:
 
 class Cluster:
     """The Dask cluster at ``address``: connected and each of its workers warmed (``warm``: imports,
-    and the first task's structure built, as a task pinned to it) on entry, before the first task is handed out; ``run`` feeds them
-    batches (``Batches``, sized for the workers the cluster has) through ``Client.submit`` and yields
-    the results of the batches finished by then together.  A worker that dies has its batches run
+    and the first task's structure built, as a task pinned to it) on entry, before the first task
+    is handed out; ``run`` feeds them batches (``Batches``, sized for the workers the cluster has)
+    through ``Client.submit`` and yields the results of the batches finished by then together.  A worker that dies has its batches run
     elsewhere (Dask's own rescheduling); the client reconnects to none of it by hand."""
 
     def __init__(self, address: str, first: Task | None = None, *, connect_timeout: float = CLIENT_S) -> None:
