@@ -57,6 +57,19 @@ def script(name: str):
     return module
 
 
+def processes() -> dict[int, tuple[str, int, int]]:
+    """Every process on the machine, from /proc: pid → (state, parent pid, session id)."""
+    out = {}
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                fields = Path(f"/proc/{d}/stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            out[int(d)] = (fields[0], int(fields[1]), int(fields[3]))
+    return out
+
+
 def children_cpu_seconds() -> float:
     """CPU seconds (user + system) used so far by this process's ended children, theirs included:
     a bound on the work a command did that, unlike its wall time, a busy machine does not stretch."""

@@ -21,6 +21,7 @@ from pathlib import Path
 import pytest
 
 import legopt
+from conftest import processes
 from legopt.output.files import exclusive
 
 pytestmark = pytest.mark.subprocess
@@ -94,16 +95,7 @@ def steps(out: Path, *args, cwd: Path) -> int:
 
 def alive(session: int) -> list[int]:
     """The processes of a session that are not zombies (a zombie has ended; its parent has not reaped it)."""
-    pids = []
-    for d in os.listdir("/proc"):
-        if d.isdigit():
-            try:
-                fields = Path(f"/proc/{d}/stat").read_text().rsplit(")", 1)[1].split()
-            except OSError:
-                continue
-            if int(fields[3]) == session and fields[0] != "Z":
-                pids.append(int(d))
-    return pids
+    return [pid for pid, (state, _, sid) in processes().items() if sid == session and state != "Z"]
 
 
 def gone(session: int, seconds: float = 5.0) -> list[int]:
@@ -434,16 +426,7 @@ def test_the_parent_killed_alone_leaves_no_worker_and_the_rerun_computes_each_ta
 
 def forked_children(pid: int) -> list[int]:
     """The processes whose parent is ``pid`` (a solve's forked starts)."""
-    out = []
-    for d in os.listdir("/proc"):
-        if d.isdigit():
-            try:
-                fields = Path(f"/proc/{d}/stat").read_text().rsplit(")", 1)[1].split()
-            except OSError:
-                continue
-            if int(fields[1]) == pid and fields[0] != "Z":
-                out.append(int(d))
-    return out
+    return [p for p, (state, parent, _) in processes().items() if parent == pid and state != "Z"]
 
 
 @pytest.mark.slow

@@ -17,7 +17,7 @@ import legopt
 from legopt.errors import ProblemError
 from legopt.study.spec import load_study
 
-from conftest import script
+from conftest import processes, script
 
 ENV = dict(os.environ, PYTHONUNBUFFERED="1")
 
@@ -161,12 +161,7 @@ def cluster(tmp_path):
     with Client(address, timeout=60) as c:
         c.wait_for_workers(2, timeout=60)
     yield address, procs
-    for p in procs:
-        try:
-            os.killpg(p.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
-        p.wait()
+    script("benchmark_study").stop(procs)
 
 
 @pytest.mark.slow
@@ -326,21 +321,13 @@ def test_a_worker_killed_while_the_pool_starts_is_worker_lost_not_a_hang():
     deadline = time.time() + 60
     kids: list[int] = []
     while time.time() < deadline and len(kids) < 2 and not said:
-        kids = [int(d) for d in os.listdir("/proc") if d.isdigit() and _parent_of(int(d)) == os.getpid()
-                and "spawn_main" in _cmdline(int(d))]
+        kids = [pid for pid, (_, parent, _) in processes().items() if parent == os.getpid() and "spawn_main" in _cmdline(pid)]
         time.sleep(0.01)
     assert len(kids) == 2 and not said, (kids, said)
     os.kill(kids[1], signal.SIGKILL)
     t.join(120)
     assert not t.is_alive(), "entering the pool still waited 120 s after one of its processes was killed"
     assert len(said) == 1 and isinstance(said[0], WorkerLost), said
-
-
-def _parent_of(pid: int) -> int:
-    try:
-        return int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[1])
-    except (OSError, ValueError, IndexError):
-        return -1
 
 
 def _cmdline(pid: int) -> str:
